@@ -1,4 +1,4 @@
-"""``exopareto [--db FILE] [--snapshot OUT.svg] [--set name=value ...]`` (also ``python -m app``)."""
+"""``exopareto [--db FILE] [--snapshot OUT.svg] [--set name=value ...]`` (also ``python -m exopareto.app``)."""
 
 from __future__ import annotations
 
@@ -83,9 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         overrides = parse_set(args.sets)
-        from calculator.settings import Settings
+        from exopareto.calculator.settings import Settings
 
-        from app.app import ExoParetoApp, apply_overrides
+        from exopareto.app.app import ExoParetoApp, apply_overrides
 
         apply_overrides(Settings(), overrides)  # refuse a bad --set before opening anything
     except ValueError as exc:

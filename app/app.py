@@ -27,16 +27,16 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Static
 
-from app.messages import DesignChosen, InputRefused, SettingEdited, SourceChosen
-from app.widgets.config_table import COLUMNS as TABLE_COLUMNS
-from app.widgets.config_table import SORTABLE as SORT_KEYS
-from app.widgets.config_table import ConfigTable
-from app.widgets.help_screen import HelpScreen
-from app.widgets.inputs_panel import SELECT_FIELDS, InputsPanel
-from app.widgets.pareto_plot import ParetoPlot
-from app.widgets.profile_plot import ProfilePlot
-from app.widgets.rmse_table import RmseTable
-from app.widgets.store_error_screen import StoreErrorScreen, StoreProblem
+from exopareto.app.messages import DesignChosen, InputRefused, SettingEdited, SourceChosen
+from exopareto.app.widgets.config_table import COLUMNS as TABLE_COLUMNS
+from exopareto.app.widgets.config_table import SORTABLE as SORT_KEYS
+from exopareto.app.widgets.config_table import ConfigTable
+from exopareto.app.widgets.help_screen import HelpScreen
+from exopareto.app.widgets.inputs_panel import SELECT_FIELDS, InputsPanel
+from exopareto.app.widgets.pareto_plot import ParetoPlot
+from exopareto.app.widgets.profile_plot import ProfilePlot
+from exopareto.app.widgets.rmse_table import RmseTable
+from exopareto.app.widgets.store_error_screen import StoreErrorScreen, StoreProblem
 
 # ---------------------------------------------------------------------------------------------
 # store checks
@@ -51,7 +51,7 @@ def check_store(db_path: Path | str) -> StoreProblem | None:
     """What prevents the app from showing ``db_path``, or None when it can be read."""
     import duckdb
 
-    from solver import store
+    from exopareto import store
 
     p = Path(db_path)
     cmds = build_commands(p)
@@ -89,7 +89,7 @@ def check_store(db_path: Path | str) -> StoreProblem | None:
                             f"The store has schema version {version} ({age} exopareto); this "
                             f"app reads version {store.SCHEMA_VERSION}. Rebuild it:", cmds)
     try:
-        from calculator.core import list_sources
+        from exopareto.calculator.core import list_sources
 
         sources = list_sources(p)
     except Exception as exc:  # noqa: BLE001 - any read failure becomes a message, not a traceback
@@ -193,7 +193,7 @@ def export_path(export_dir: Path, source: str, condition: str) -> Path:
 
 
 # ---------------------------------------------------------------------------------------------
-# profile comparison view (numbers from calculator.profiles / calculator.phases)
+# profile comparison view (numbers from exopareto.calculator.profiles / calculator.phases)
 
 #: Short names of Perry's phases for the plot bands (order of ``calculator.phases.PHASES``).
 PHASE_SHORT = {"loading_response": "LR", "mid_stance": "MSt", "terminal_stance": "TSt",
@@ -221,7 +221,7 @@ class ProfileView:
 
 def _mean_curve(frame: pl.DataFrame, column: str) -> tuple[list[float], list[float]]:
     """Trial-mean curve of ``column`` per gait % (``calculator.profiles.mean_profile``)."""
-    from calculator.profiles import mean_profile
+    from exopareto.calculator.profiles import mean_profile
 
     pct, mean, _sd = mean_profile(frame, column)
     return pct.tolist(), mean.tolist()
@@ -231,8 +231,8 @@ def build_profile_view(db_path: Path, grid, condition: str, design_a: tuple[str,
                        design_b: tuple[str, str], quantity: str, joint: str,
                        profile_cache: dict, compare_cache: dict) -> ProfileView:
     """Read (cached) and compare the profiles of A and B with ``calculator.profiles``."""
-    from calculator import phases, profiles
-    from app.widgets.profile_plot import DESIGN_COLORS, Curve, PhaseBand
+    from exopareto.calculator import phases, profiles
+    from exopareto.app.widgets.profile_plot import DESIGN_COLORS, Curve, PhaseBand
 
     frames = {}
     for slot, design in (("A", design_a), ("B", design_b)):
@@ -379,7 +379,7 @@ class MainScreen(Screen):
     # ---- results ----------------------------------------------------------------------------
     def recompute(self) -> None:
         """Evaluate the grid for the current settings and update the table and Pareto plot."""
-        from calculator.core import evaluate
+        from exopareto.calculator.core import evaluate
 
         t0 = time.perf_counter()
         frame = evaluate(self.grid, self.settings)
@@ -466,7 +466,7 @@ class MainScreen(Screen):
         per-subject means where a test needs independent samples)."""
         import math
 
-        from calculator.core import design_difference
+        from exopareto.calculator.core import design_difference
 
         parts = []
         for quantity, name in (("reduction_pct", "red."), ("reduction_penalised_pct", "red.+pen")):
@@ -530,7 +530,7 @@ class MainScreen(Screen):
 
     # ---- operations (also used by the command palette and --set) -----------------------------
     def switch_source(self, source: str) -> None:
-        from calculator.core import load_grid
+        from exopareto.calculator.core import load_grid
 
         if source == self.grid.source:
             return
@@ -678,7 +678,7 @@ class ExoParetoApp(App):
     def __init__(self, db_path: Path | str | None = None, overrides: dict[str, str] | None = None,
                  export_dir: Path | str | None = None) -> None:
         super().__init__()
-        from solver.store import default_db_path
+        from exopareto.store import default_db_path
 
         self.db_path = Path(db_path) if db_path is not None else default_db_path()
         self.overrides = dict(overrides or {})
@@ -703,8 +703,8 @@ class ExoParetoApp(App):
             return StoreErrorScreen(self.problem)
 
     def _load_main(self) -> MainScreen:
-        from calculator.core import evaluate, list_sources, load_grid
-        from calculator.settings import Settings
+        from exopareto.calculator.core import evaluate, list_sources, load_grid
+        from exopareto.calculator.settings import Settings
 
         settings, view = apply_overrides(Settings(), self.overrides)
         sources = list_sources(self.db_path)

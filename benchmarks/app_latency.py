@@ -48,8 +48,8 @@ def percentile(values: list[float], q: float) -> float:
 
 
 async def run(db: Path, n: int, size: tuple[int, int]) -> dict[str, list[float]]:
-    from app.app import ExoParetoApp, MainScreen
-    from app.widgets.inputs_panel import input_id
+    from exopareto.app.app import ExoParetoApp, MainScreen
+    from exopareto.app.widgets.inputs_panel import input_id
 
     app = ExoParetoApp(db)
     to_table: list[float] = []
@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         db = args.db
         if db is None:
-            from solver.cli_reference import import_reference
+            from exopareto.solver.reference_import import import_reference
 
             db = Path(tmp) / "reference.duckdb"
             import_reference(None, db, cross_check=False)

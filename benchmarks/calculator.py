@@ -25,7 +25,7 @@ sys.path[:] = [p for p in sys.path if str(Path(p or ".").resolve()) != _here]
 
 
 def random_settings(rng: np.random.Generator):
-    from calculator.settings import MONO_PLACEMENTS, Settings
+    from exopareto.calculator.settings import MONO_PLACEMENTS, Settings
 
     fixed = rng.random() < 0.3
     return Settings(
@@ -46,8 +46,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--data", default=None)
     args = ap.parse_args(argv)
-    from calculator.core import evaluate, load_grid
-    from solver.cli_reference import import_reference
+    from exopareto.calculator.core import evaluate, load_grid
+    from exopareto.solver.reference_import import import_reference
 
     with tempfile.TemporaryDirectory() as tmp:
         db = Path(tmp) / "bench.duckdb"

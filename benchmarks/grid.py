@@ -16,9 +16,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from solver import build
-from solver.grid import UNASSISTED, Configuration, standard_grid
-from solver.simulate import SolverOptions, simulate_trial
+from exopareto.solver import build
+from exopareto.solver.grid import UNASSISTED, Configuration, standard_grid
+from exopareto.solver.simulate import SolverOptions, simulate_trial
 
 #: OpenSim CMC on one gait cycle of the 3-D 80-muscle model: "minutes per cycle" (SPEC §3 / issue).
 #: OpenSim is not installable here, so this is NOT measured and we found no published timing for this
@@ -37,7 +37,7 @@ def main() -> int:
     opts = SolverOptions(n_frames=args.frames)
     db = args.db or Path(tempfile.mkdtemp()) / "bench.duckdb"
 
-    from exopareto_datasets import bonab2021
+    from exopareto.datasets import bonab2021
     trial = bonab2021.load_trials(n_frames=opts.n_frames)[0]
     simulate_trial(trial, [UNASSISTED], opts)  # warm up: model build, caches
     t = time.perf_counter()

@@ -135,14 +135,10 @@ class Grid:
 
 
 def list_sources(db_path: str | Path) -> list[str]:
-    """Sources present in a store (e.g. ['exopareto', 'reference'])."""
-    from solver.store import open_read_only
+    """Sources present in a store (see :func:`exopareto.store.list_sources`)."""
+    from exopareto.store import list_sources as _list_sources
 
-    con = open_read_only(db_path)
-    try:
-        return [r[0] for r in con.execute("SELECT DISTINCT source FROM simulations ORDER BY 1").fetchall()]
-    finally:
-        con.close()
+    return _list_sources(db_path)
 
 
 def _label_sort_key(device: str, label: str, hip: float, knee: float) -> tuple:
@@ -230,32 +226,15 @@ def grid_from_frame(sims: pl.DataFrame, source: str = "memory", db_path: str = "
                 provenance=dict(provenance or {}), status_counts={k: int(v) for k, v in counts.items()})
 
 
-def query_frame(con, sql: str, params: list | None = None) -> pl.DataFrame:
-    """Run a query (``?`` placeholders) and return a polars frame."""
-    rel = con.sql(sql, params=params or None)
-    return rel.pl()
-
-
 def load_grid(db_path: str | Path, source: str) -> Grid:
-    """Read one source of a store (``v_simulations`` joined with ``trials``) into memory."""
-    from solver.store import open_read_only
+    """Read one source of a store (``v_simulations`` with each trial's mass and toe-off) into memory."""
+    from exopareto.store import read_simulations, source_summary
 
-    con = open_read_only(db_path)
-    try:
-        cols = ", ".join(("source", "subject_id", "trial", "condition", "device", "label",
-                          "hip_limit_nm", "knee_limit_nm", "status", "body_mass_kg", "toe_off_pct")
-                         + SIM_QUANTITIES)
-        sims = query_frame(con, f"SELECT {cols} FROM v_simulations WHERE source = ?", [source])
-        if sims.height == 0:
-            have = [r[0] for r in con.execute("SELECT DISTINCT source FROM simulations ORDER BY 1").fetchall()]
-            raise ValueError(f"source: {source!r} has no simulations in store {db_path} "
-                             f"(sources present: {have or 'none'})")
-        n_prof = con.execute("SELECT count(*) FROM (SELECT 1 FROM profiles p JOIN simulations s USING (sim_id) "
-                             "WHERE s.source = ? LIMIT 1)", [source]).fetchone()[0]
-        prov = dict(con.execute("SELECT key, value FROM provenance WHERE source = ?", [source]).fetchall())
-    finally:
-        con.close()
-    return grid_from_frame(sims, source=source, db_path=str(db_path), has_profiles=n_prof > 0,
+    cols = (("source", "subject_id", "trial", "condition", "device", "label",
+             "hip_limit_nm", "knee_limit_nm", "status", "body_mass_kg", "toe_off_pct") + SIM_QUANTITIES)
+    sims = read_simulations(db_path, source, cols)
+    has_profiles, prov = source_summary(db_path, source)
+    return grid_from_frame(sims, source=source, db_path=str(db_path), has_profiles=has_profiles,
                            provenance=prov)
 
 

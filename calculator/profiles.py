@@ -32,20 +32,9 @@ def _empty() -> pl.DataFrame:
 
 def load_profiles(db_path: str | Path, source: str, condition: str, device: str, label: str) -> pl.DataFrame:
     """Profiles of one design, all trials, with the trial's toe-off; empty frame if none."""
-    from solver.store import open_read_only
+    from exopareto.store import read_profiles
 
-    from .core import query_frame
-
-    con = open_read_only(db_path)
-    try:
-        sql = (f"SELECT p.subject_id, p.trial, p.gait_pct, {', '.join('p.' + q for q in QUANTITIES)}, "
-               "t.toe_off_pct FROM v_profiles p LEFT JOIN trials t ON t.subject_id = p.subject_id "
-               "AND t.trial = p.trial AND t.condition = p.condition "
-               "WHERE p.source = ? AND p.condition = ? AND p.device = ? AND p.label = ? "
-               "ORDER BY p.subject_id, p.trial, p.gait_pct")
-        df = query_frame(con, sql, [source, condition, device, label])
-    finally:
-        con.close()
+    df = read_profiles(db_path, source, condition, device, label, QUANTITIES)
     if df.height == 0:
         return _empty()
     return df.with_columns(pl.col("trial").cast(pl.Int32))

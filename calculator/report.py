@@ -12,10 +12,8 @@ designs without and with regeneration.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import sys
 
 import numpy as np
 import polars as pl
@@ -24,19 +22,6 @@ from .core import Grid, evaluate, load_grid
 from .settings import Settings
 
 DEFAULT_DESIGNS = ("mono:Cb", "bi:Ec")
-
-
-def settings_from_args(args: argparse.Namespace, condition: str = "noload") -> Settings:
-    """Settings from the report's command-line flags (unset flags keep the defaults)."""
-    kw = {"condition": condition}
-    for flag, name in (("motor_torque", "motor_peak_torque_nm"), ("rotor_inertia", "rotor_inertia_kg_m2"),
-                       ("motor_mass", "motor_mass_kg"), ("placement", "placement"),
-                       ("ratio_hip", "transmission_ratio_hip"), ("ratio_knee", "transmission_ratio_knee"),
-                       ("thigh_length", "thigh_length_m"), ("browning", "browning_variant")):
-        v = getattr(args, flag, None)
-        if v is not None:
-            kw[name] = v
-    return Settings(**kw).validate()
 
 
 def _f(x) -> float | None:
@@ -189,28 +174,3 @@ def format_report(rep: dict) -> str:
             L.append(f"  {r['design']:8s} without regeneration {_pm(r['maf_w_per_kg'], r['maf_w_per_kg_sd'])}, "
                      f"with η = {c['eta_max']:.2f}: {_pm(r['maf_regen_w_per_kg'], r['maf_regen_w_per_kg_sd'])}")
     return "\n".join(L)
-
-
-def main(args: argparse.Namespace) -> int:
-    """Entry point of `solver report` (parsed by ``solver.cli_reference.add_report_arguments``)."""
-    from solver.store import default_db_path
-
-    db = args.db or default_db_path()
-    grid = load_grid(db, args.source)
-    conds = ("noload", "loaded") if args.condition in (None, "both") else (args.condition,)
-    base = settings_from_args(args, conds[0])
-    rep = build_report(grid, base, eta_max=args.eta, conditions=conds,
-                       designs=args.design or DEFAULT_DESIGNS)
-    if args.json:
-        print(json.dumps(rep, indent=2, default=str))
-    else:
-        print(format_report(rep))
-    return 0
-
-
-if __name__ == "__main__":  # python -m calculator.report …
-    from solver.cli_reference import add_report_arguments
-
-    parser = argparse.ArgumentParser(prog="python -m calculator.report")
-    add_report_arguments(parser)
-    sys.exit(main(parser.parse_args()))

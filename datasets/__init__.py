@@ -1,4 +1,4 @@
-"""exopareto importers (installed as ``exopareto_datasets``; the folder is ``datasets/``).
+"""exopareto importers (installed as ``exopareto.datasets``; the folder is ``datasets/``).
 
 The import name differs from the folder so that this package never collides with the PyPI
 package ``datasets``. Data flows one way: datasets → solver → store → calculator → app.

@@ -3,11 +3,11 @@
 Two entry points matter:
 
 - :func:`load_trial_table` — ``trials.csv`` validated, plus ``toe_off_pct`` / ``toe_off_estimated``.
-- :func:`load_trials` — the 42 :class:`~exopareto_datasets.trial.Trial` objects (angles in rad,
+- :func:`load_trials` — the 42 :class:`~exopareto.datasets.trial.Trial` objects (angles in rad,
   analytic angular velocities in rad/s, moments in N·m) after level-shift removal and a low-pass
-  periodic Fourier fit (see :mod:`exopareto_datasets.smoothing` and ``docs/data.md``).
+  periodic Fourier fit (see :mod:`exopareto.datasets.smoothing` and ``docs/data.md``).
 
-Every bad input raises :class:`~exopareto_datasets.errors.DataError` naming the file, the column and
+Every bad input raises :class:`~exopareto.datasets.errors.DataError` naming the file, the column and
 the 1-based row number as a user sees it in an editor (``trials.csv``: line 1 is the header, so the
 first trial is row 2; raw CSVs have no header, so the first sample is row 1).
 """
@@ -362,7 +362,7 @@ def load_trials(data_dir: str | os.PathLike | None = None, n_frames: int | None 
 
     Per raw column: drop the last row (a raw, lower-precision sample with NaNs), treat the 999
     frames as one periodic cycle (gait_pct = 100·k/999), fit level-shift offsets and a Fourier
-    series jointly (:func:`exopareto_datasets.smoothing.fit_periodic`; angles with
+    series jointly (:func:`exopareto.datasets.smoothing.fit_periodic`; angles with
     ``angle_harmonics``, moments with ``moment_harmonics``), evaluate the series on gait_pct =
     100·k/n_frames (default 999, the native grid), and differentiate it analytically:
     dθ/dt = dθ/dphase / cycle_duration_s. Angles in rad, velocities in rad/s, moments in N·m.

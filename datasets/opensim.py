@@ -8,8 +8,8 @@ name (``hip_flexion_r``, ``knee_angle_r``, …; degrees when ``inDegrees=yes``);
 
 :func:`trial_from_opensim` cuts one gait cycle [start_s, end_s] out of both files, resamples it onto
 the periodic gait-% grid and smooths it with the same low-pass Fourier fit as the bonab2021 loader
-(:mod:`exopareto_datasets.smoothing`), deriving angular velocities analytically. Errors are
-:class:`~exopareto_datasets.errors.DataError` naming the file, the column and the 1-based line.
+(:mod:`exopareto.datasets.smoothing`), deriving angular velocities analytically. Errors are
+:class:`~exopareto.datasets.errors.DataError` naming the file, the column and the 1-based line.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 ``load_reference_grid(data_dir)`` parses ``reference/grid.csv`` of the bonab2021 data folder (see
 its README) into a polars frame with the columns of the store's ``simulations`` table (minus
-``sim_id``/``source``, plus ``sim_key``), ready for ``solver.store.replace_source``. It validates:
+``sim_id``/``source``, plus ``sim_key``), ready for ``exopareto.store.replace_source``. It validates:
 
 - the header (exact column names and order);
 - the row count (2,226 = 7 subjects × 3 trials × 2 conditions × (1 + 2 × 26));

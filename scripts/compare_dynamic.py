@@ -38,13 +38,13 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from exopareto_datasets import bonab2021  # noqa: E402
-from solver import metabolics  # noqa: E402
-from solver.dynamic_opt import solve_cycle  # noqa: E402
-from solver.grid import standard_grid  # noqa: E402
-from solver.model import get_model  # noqa: E402
-from solver.simulate import LEGS, SolverOptions, _control_bounds, muscle_parameters  # noqa: E402
-from solver.static_opt import solve_frames  # noqa: E402
+from exopareto.datasets import bonab2021  # noqa: E402
+from exopareto.solver import metabolics  # noqa: E402
+from exopareto.solver.dynamic_opt import solve_cycle  # noqa: E402
+from exopareto.solver.grid import standard_grid  # noqa: E402
+from exopareto.solver.model import get_model  # noqa: E402
+from exopareto.solver.simulate import LEGS, SolverOptions, _control_bounds, muscle_parameters  # noqa: E402
+from exopareto.solver.static_opt import solve_frames  # noqa: E402
 
 
 def _markers(section: str) -> tuple[str, str]:

@@ -61,9 +61,9 @@ def _table(rows: list[dict], cols: list[str]) -> str:
 def _sensitivity() -> list[dict]:
     """Unassisted rate, ideal reduction and the mono − bi difference at equal limits, all 42 trials,
     under alternative modelling choices (full 53-configuration grid per variant)."""
-    from exopareto_datasets import bonab2021
-    from solver.grid import standard_grid
-    from solver.simulate import SolverOptions, simulate_trial
+    from exopareto.datasets import bonab2021
+    from exopareto.solver.grid import standard_grid
+    from exopareto.solver.simulate import SolverOptions, simulate_trial
 
     variants = [
         ("default: sagittal_hk, σ = 0.6 MPa, 500 frames", SolverOptions()),
@@ -256,7 +256,7 @@ def main() -> int:
     w("Mean over trials of the whole-body metabolic power difference bi − mono at the same limits, per Perry "
       "phase (W/kg, both legs; positive = bi costs more), from `v_profiles.metabolic_w` (1 % steps, the "
       "100 % row dropped) and each trial's toe-off (`calculator.phases`).\n")
-    from calculator.phases import PHASES, phase_index
+    from exopareto.calculator.phases import PHASES, phase_index
 
     prof = _q(con, """SELECT p.subject_id, p.trial, p.condition, p.device, p.label, p.gait_pct,
                              p.metabolic_w / t.body_mass_kg AS mw, t.toe_off_pct

@@ -15,10 +15,11 @@ from typing import Callable, Iterable
 import numpy as np
 import polars as pl
 
-from exopareto_datasets import bonab2021
-from exopareto_datasets.trial import Trial
+from exopareto import store
+from exopareto.datasets import bonab2021
+from exopareto.datasets.trial import Trial
 
-from . import __version__, store
+from . import __version__
 from .grid import Configuration, standard_grid
 from .simulate import SolverOptions, TrialResults, muscle_parameters, profile_indices, simulate_trial
 

@@ -58,7 +58,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from exopareto_datasets.errors import DataError
+from exopareto.datasets.errors import DataError
 
 #: Aerobic scaling factor S for primarily aerobic activity (probe default 1.5; Umberger 2003).
 AEROBIC_FACTOR = 1.5

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from exopareto_datasets.errors import DataError
+from exopareto.datasets.errors import DataError
 
 from .muscle import RAJAGOPAL2016_OPTIMAL_FIBER_LENGTH_M
 

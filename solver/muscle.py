@@ -32,7 +32,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from exopareto_datasets.errors import DataError
+from exopareto.datasets.errors import DataError
 
 #: Specific tension of mammalian muscle (Pa = N/m²): OpenSim Umberger2010 probe default
 #: (``constructProperty_specific_tension(0.25e6)``).

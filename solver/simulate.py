@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from exopareto_datasets.trial import Trial
+from exopareto.datasets.trial import Trial
 
 from . import devices, metabolics, muscle
 from .grid import Configuration

@@ -17,7 +17,7 @@ from rich.text import Text
 from textual.binding import Binding
 from textual.widgets import DataTable
 
-from app.messages import DesignChosen
+from exopareto.app.messages import DesignChosen
 
 
 def _num(decimals: int) -> Callable[[object], str]:

@@ -21,7 +21,7 @@ from textual.containers import VerticalScroll
 from textual.validation import ValidationResult, Validator
 from textual.widgets import Collapsible, Input, Label, Select, Static
 
-from app.messages import InputRefused, SettingEdited, SourceChosen
+from exopareto.app.messages import InputRefused, SettingEdited, SourceChosen
 
 AUTO_WORDS = ("", "auto")
 

@@ -1,0 +1,68 @@
+"""`solver` command line: dispatches to the sub-command modules.
+
+Each module in ``COMMAND_MODULES`` exposes ``register(subparsers)``, which adds its parsers and
+sets ``func`` (called with the parsed args, returns an exit code). Known errors (bad data, store
+problems) print one clear line and exit 2; ``--traceback`` shows the full stack instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import build, data, db, model, reference, report, run
+
+#: One module per command group; each exposes ``register(subparsers)``.
+COMMAND_MODULES = (
+    data,       # solver data check
+    model,      # solver model info
+    run,        # solver run
+    build,      # solver build-db
+    db,         # solver db info
+    reference,  # solver import-reference
+    report,     # solver report
+)
+
+DESCRIPTION = """\
+exopareto solver — assisted-CMC muscle-redundancy grid for hip–knee exoskeletons.
+
+Units used throughout: angles rad (data files in degrees), angular speed rad/s, torque N·m
+(absolute, per actuator, not per kg), power W per actuator in profiles and W/kg of body mass
+(both legs summed) in scalars, metabolic rate W/kg of body mass (gross: basal 1.2 W/kg + both
+legs' modelled muscles), time in % gait cycle (0 = primary-leg heel strike).
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="solver", description=DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--traceback", action="store_true", help="show full tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in COMMAND_MODULES:
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 1
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - turn known errors into one clear line
+        from exopareto.datasets.errors import DataError
+        from exopareto.store import StoreError
+
+        if args.traceback or not isinstance(exc, (DataError, StoreError, ValueError, FileNotFoundError)):
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

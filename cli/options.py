@@ -1,0 +1,49 @@
+"""Solver options shared by `solver run` and `solver build-db` (flags → SolverOptions)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+UNITS = """\
+Units: torque limits N·m per actuator (absolute, not per kg); powers W/kg of body mass, each joint
+= left + right actuators; metabolic rate W/kg of body mass, gross (basal 1.2 W/kg + both legs'
+modelled muscles); reserves N·m. Default store: $EXOPARETO_DB or ./exopareto.duckdb; default data:
+$EXOPARETO_DATA or ../shared/datasets/bonab2021 beside the repository."""
+
+
+def solver_options(args):
+    from exopareto.solver.simulate import SolverOptions
+
+    kw = {}
+    for name in ("variant", "n_frames", "actuator_optimal_force_nm", "reserve_optimal_force_nm", "ideal_cost",
+                 "specific_tension_pa", "mode"):
+        v = getattr(args, name, None)
+        if v is not None:
+            kw[name] = v
+    if kw.get("mode") == "dynamic" and "n_frames" not in kw:
+        kw["n_frames"] = 100   # collocation nodes: 1 % steps (docs/dynamic.md)
+    opts = SolverOptions(**kw)
+    if opts.n_frames < 100 or opts.n_frames % 100:
+        raise ValueError(f"--frames {opts.n_frames}: must be a multiple of 100 (≥ 100) so profiles land on whole %")
+    if opts.actuator_optimal_force_nm <= 0 or opts.reserve_optimal_force_nm <= 0:
+        raise ValueError("--fopt/--ropt: optimal forces must be positive N·m")
+    return opts
+
+
+def add_solver_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", type=Path, help="study data folder (default $EXOPARETO_DATA or ../shared/datasets/bonab2021)")
+    p.add_argument("--variant", help="muscle model variant (see `solver model info`)")
+    p.add_argument("--frames", dest="n_frames", type=int, help="frames per gait cycle solved (default 500)")
+    p.add_argument("--fopt", dest="actuator_optimal_force_nm", type=float,
+                   help="actuator optimal force F_opt, N·m (default 1000, as in the reference study)")
+    p.add_argument("--ropt", dest="reserve_optimal_force_nm", type=float, help="reserve optimal force r_opt, N·m (default 1)")
+    p.add_argument("--ideal-cost", dest="ideal_cost", choices=["joint", "control"],
+                   help="ideal-device actuator cost: 'joint' (default; ideal mono ≡ ideal bi) or 'control' (CMC's u²)")
+    p.add_argument("--mode", choices=["static", "dynamic"],
+                   help="'static' per-frame QP (default) or 'dynamic' collocation with activation dynamics "
+                        "(~0.6 s per simulation; default 100 frames)")
+    p.add_argument("--specific-tension", dest="specific_tension_pa", type=float,
+                   help="specific tension for muscle masses, Pa (default 0.6e6, Rajagopal 2016; OpenSim probe: 0.25e6)")
+
+

@@ -1,0 +1,87 @@
+"""`solver run`: one trial × configuration (study data or the user's OpenSim files)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from .options import UNITS, add_solver_options, solver_options
+
+
+def cmd_run(args) -> int:
+    from exopareto.datasets import DataError, bonab2021
+
+    from exopareto.solver.grid import UNASSISTED, configuration
+    from exopareto.solver.simulate import simulate_trial
+
+    opts = solver_options(args)
+    cfg = configuration(args.device, args.hip, args.knee)
+    if args.kinematics or args.moments:
+        trial = _opensim_trial(args, opts)
+    else:
+        for name in ("subject", "trial", "condition"):
+            if getattr(args, name) is None:
+                raise ValueError(f"--{name} is required (or give --kinematics/--moments for your own OpenSim files)")
+        trials = bonab2021.load_trials(args.data, n_frames=opts.n_frames)
+        sid = args.subject.zfill(2)
+        match = [t for t in trials if t.subject_id == sid and t.trial == args.trial and t.condition == args.condition]
+        if not match:
+            known = sorted({t.subject_id for t in trials})
+            raise DataError(f"no trial subject {sid!r} trial {args.trial} condition {args.condition!r} "
+                            f"(subjects: {' '.join(known)}; trials 1–3; conditions noload, loaded)",
+                            field="--subject/--trial/--condition")
+        trial = match[0]
+    configs = [UNASSISTED] if cfg.device == "none" else [UNASSISTED, cfg]
+    res = simulate_trial(trial, configs, opts)
+    base, out = res.scalars[0], dict(res.scalars[-1])
+    out["source"] = "exopareto"
+    u, a = base["metabolic_w_per_kg"], out["metabolic_w_per_kg"]
+    out["metabolic_reduction_pct"] = 100.0 * (u - a) / u
+    order = ["source", "subject_id", "trial", "condition", "device", "label", "hip_limit_nm", "knee_limit_nm",
+             "metabolic_w_per_kg", "metabolic_reduction_pct"]
+    out = {k: out[k] for k in order} | {k: v for k, v in out.items() if k not in order}
+    if args.json:
+        print(json.dumps(out, indent=2, default=lambda v: None if isinstance(v, float) and math.isnan(v) else v))
+    else:
+        for k, v in out.items():
+            print(f"{k:32s} {v:.4g}" if isinstance(v, float) else f"{k:32s} {v}")
+    return 0
+
+
+def _opensim_trial(args, opts):
+    """A Trial from the user's own OpenSim inverse-kinematics .mot/.sto and inverse-dynamics .sto."""
+    from exopareto.datasets.opensim import trial_from_opensim
+
+    missing = [f"--{n.replace('_', '-')}" for n in ("kinematics", "moments", "start_s", "end_s", "mass_kg")
+               if getattr(args, n) is None]
+    if missing:
+        raise ValueError(f"with OpenSim files, also give {', '.join(missing)}")
+    return trial_from_opensim(args.kinematics, args.moments, start_s=args.start_s, end_s=args.end_s,
+                              subject_id=args.subject or "lab", trial=args.trial or 1,
+                              condition=args.condition or "noload", body_mass_kg=args.mass_kg,
+                              toe_off_s=args.toe_off_s, side=args.side, n_frames=opts.n_frames)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="run one trial × configuration and print its scalars",
+                       description="Run one simulation (plus the trial's unassisted baseline for the reduction).\n" + UNITS,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--subject", help="subject id, e.g. 05 (with OpenSim files: a label, default 'lab')")
+    p.add_argument("--trial", type=int, help="trial 1–3")
+    p.add_argument("--condition", choices=["noload", "loaded"])
+    p.add_argument("--device", required=True, choices=["none", "mono", "bi"])
+    p.add_argument("--hip", default="ideal", help="hip actuator peak-torque limit, N·m, or 'ideal'")
+    p.add_argument("--knee", default="ideal", help="knee actuator peak-torque limit, N·m, or 'ideal'")
+    p.add_argument("--json", action="store_true", help="print JSON with the column names of v_simulations")
+    g = p.add_argument_group("your own OpenSim data (instead of --subject/--trial from the study)")
+    g.add_argument("--kinematics", type=Path, help="inverse-kinematics .mot/.sto (hip_flexion_r, knee_angle_r)")
+    g.add_argument("--moments", type=Path, help="inverse-dynamics .sto (hip_flexion_r_moment, knee_angle_r_moment), N·m")
+    g.add_argument("--start-s", dest="start_s", type=float, help="heel strike starting the cycle, s")
+    g.add_argument("--end-s", dest="end_s", type=float, help="next heel strike of the same leg, s")
+    g.add_argument("--mass-kg", dest="mass_kg", type=float, help="body mass (without load), kg")
+    g.add_argument("--toe-off-s", dest="toe_off_s", type=float, help="toe-off of that leg, s (else estimated)")
+    g.add_argument("--side", choices=["r", "l"], default="r", help="leg of the coordinates (default r)")
+    add_solver_options(p)
+    p.set_defaults(func=cmd_run)

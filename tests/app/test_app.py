@@ -1,0 +1,502 @@
+"""Headless tests of the Textual app (``async with app.run_test() as pilot``).
+
+Most tests run on the SYNTHETIC store of tests/test_app_store.py (made-up numbers written with the
+real store API, with profiles); the ones marked "real data" use a store imported from the
+reference grid with ``solver import-reference`` (scalars only, no profiles).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import duckdb
+import polars as pl
+import pytest
+
+from exopareto.app.app import ExoParetoApp, MainScreen, apply_overrides, check_store
+from exopareto.app.messages import SettingEdited
+from exopareto.app.widgets.config_table import ConfigTable, row_key
+from exopareto.app.widgets.inputs_panel import input_id
+from exopareto.app.widgets.profile_plot import ProfilePlot
+from exopareto.app.widgets.rmse_table import RmseTable
+from exopareto.app.widgets.store_error_screen import StoreErrorScreen
+from exopareto.calculator import core, profiles
+from exopareto.calculator.settings import Settings
+from exopareto import store
+from synthetic_store import build_synthetic_store
+
+SIZE = (170, 48)
+
+
+def cell(table: ConfigTable, device: str, label: str, column: str) -> str:
+    return str(table.get_cell(row_key(device, label), column))
+
+
+def numbers(text: str) -> tuple[float, ...]:
+    return tuple(float(x) for x in text.replace("±", " ").split())
+
+
+async def settle(pilot) -> None:
+    await pilot.pause()
+    await pilot.pause()
+
+
+async def type_into(pilot, app, field: str, text: str) -> None:
+    """Focus a field (its text gets selected) and type ``text`` over it, key by key."""
+    app.screen.set_focus(None)
+    await pilot.pause()
+    app.screen.query_one(f"#{input_id(field)}").focus()
+    await pilot.pause()
+    await pilot.press(*list(text))
+    await settle(pilot)
+
+
+# --------------------------------------------------------------------------------------------
+# live recomputation
+
+
+async def test_eta_change_updates_power_with_regeneration(synthetic_db):
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        assert isinstance(main, MainScreen)
+        table = main.table
+        before_regen = numbers(cell(table, "bi", "Cc", "power_regen"))[0]
+        before_raw = numbers(cell(table, "bi", "Cc", "power"))[0]
+        assert before_regen == pytest.approx(before_raw, abs=0.006)  # η = 0: no regeneration
+        gen = main.timing.generation
+        await type_into(pilot, app, "regen_efficiency", "50")
+        assert main.settings.regen_efficiency == pytest.approx(0.50)
+        assert main.timing.generation > gen
+        after_regen = numbers(cell(table, "bi", "Cc", "power_regen"))[0]
+        # consumption = mean|P| − η·p⁻ : lower with regeneration, mean|P| itself unchanged
+        assert after_regen < before_regen - 0.05
+        assert numbers(cell(table, "bi", "Cc", "power"))[0] == before_raw
+        # the shown value is the calculator's, for the same settings
+        expect = core.evaluate(core.load_grid(synthetic_db, "exopareto"), Settings(regen_efficiency=0.5))
+        row = expect.filter((pl.col("device") == "bi") & (pl.col("label") == "Cc"))
+        assert after_regen == pytest.approx(row["power_regen_w_per_kg_mean"][0], abs=0.006)
+
+
+async def test_condition_and_placement_change_the_results(synthetic_db):
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        noload_mr = main.results.filter(pl.col("label") == "Cc")["metabolic_w_per_kg_mean"].to_list()
+        await pilot.press("c")  # condition no load → loaded
+        await settle(pilot)
+        assert main.settings.condition == "loaded"
+        assert main.results["condition"].unique().to_list() == ["loaded"]
+        # carrying the backpack costs more: higher metabolic rate for the same device
+        loaded_mr = main.results.filter(pl.col("label") == "Cc")["metabolic_w_per_kg_mean"].to_list()
+        assert all(lo > no for lo, no in zip(loaded_mr, noload_mr))
+        pen_knee = numbers(cell(main.table, "mono", "Cc", "reduction_pen"))[0]
+        main.post_message(SettingEdited("placement", "mono_thigh"))
+        await settle(pilot)
+        assert main.settings.placement == "mono_thigh"
+        # knee unit moved up the thigh: smaller thigh inertia about the hip → smaller penalty
+        assert numbers(cell(main.table, "mono", "Cc", "reduction_pen"))[0] > pen_knee
+        # the bi-articular device does not depend on the mono placement
+        bi = main.results.filter(pl.col("device") == "bi")
+        ref = core.evaluate(main.grid, dataclasses.replace(main.settings, placement="mono_knee"))
+        assert bi["reduction_penalised_pct_mean"].to_list() == \
+            ref.filter(pl.col("device") == "bi")["reduction_penalised_pct_mean"].to_list()
+
+
+async def test_sort_by_header_and_keys(synthetic_db):
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        table = app.screen.table
+        table.sort_by("power")
+        await pilot.pause()
+        shown = table.shown_frame["power_w_per_kg_mean"].to_list()
+        assert shown == sorted(shown)
+        table.focus()
+        await pilot.press("r")
+        await pilot.pause()
+        shown = table.shown_frame["power_w_per_kg_mean"].to_list()
+        assert shown == sorted(shown, reverse=True)
+        first_key = table.coordinate_to_cell_key((0, 0)).row_key.value
+        top = table.shown_frame.row(0, named=True)
+        assert first_key == row_key(top["device"], top["label"])
+
+
+# --------------------------------------------------------------------------------------------
+# designs A / B, profile plot and RMSE
+
+
+async def test_pick_two_designs_fills_rmse_table(synthetic_db):
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        table = main.table
+        table.focus()
+        table.move_cursor(row=table.get_row_index(row_key("mono", "Aa")))
+        await pilot.press("a")
+        table.move_cursor(row=table.get_row_index(row_key("bi", "Ee")))
+        await pilot.press("b")
+        await settle(pilot)
+        assert main.view.design_a == ("mono", "Aa") and main.view.design_b == ("bi", "Ee")
+        assert str(table.get_cell(row_key("mono", "Aa"), "mark")) == "A"
+        rmse = main.query_one("#rmse", RmseTable)
+        assert rmse.message is None
+        assert rmse.row_count == 1 + 7 + 1  # whole cycle, 7 Perry phases, peak-to-peak
+        whole = [str(c) for c in rmse.get_row_at(0)]
+        assert whole[0].startswith("cycle")
+        torque_rmse = numbers(whole[1])[0]
+        comp = profiles.compare_profiles(synthetic_db, "exopareto", "noload", ("mono", "Aa"), ("bi", "Ee"))
+        expect = comp.rmse.filter((pl.col("quantity") == "hip_torque_nm") & (pl.col("phase") == "whole_cycle"))
+        assert torque_rmse == pytest.approx(expect["rmse_mean"][0], abs=0.006)
+        assert torque_rmse > 1.0  # different devices and limits → different hip torques
+        plot = main.query_one("#profile", ProfilePlot)
+        assert plot.message is None and plot.n_curves == 2
+        # switch to knee power: the plot and table follow
+        await pilot.press("t", "j")
+        await settle(pilot)
+        assert (main.view.quantity, main.view.joint) == ("power", "knee")
+        # same design as A and B: identical profiles, RMSE 0 in every phase
+        table.move_cursor(row=table.get_row_index(row_key("mono", "Aa")))
+        await pilot.press("b")
+        await settle(pilot)
+        for r in range(8):
+            assert numbers(str(rmse.get_row_at(r)[1]))[0] == 0.0
+
+
+async def test_reference_store_has_no_profiles_message_real_data(reference_db):
+    """Real data: the imported reference grid (scalars only)."""
+    app = ExoParetoApp(reference_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        assert isinstance(main, MainScreen)
+        assert main.grid.source == "reference"
+        # 25 limited configurations + ideal per device
+        assert main.table.row_count == 2 * 26
+        assert main.query_one("#rmse", RmseTable).message.startswith("Source 'reference' has no")
+        assert main.query_one("#profile", ProfilePlot).display is False
+        # the table shows the calculator's numbers for the real grid
+        expect = core.evaluate(main.grid, main.settings)
+        row = expect.filter((pl.col("device") == "bi") & (pl.col("label") == "Aa"))
+        assert numbers(cell(main.table, "bi", "Aa", "reduction"))[0] == pytest.approx(
+            row["reduction_pct_mean"][0], abs=0.06)
+        # loaded condition: some mono values are missing in the source and shown as "–"
+        await pilot.press("c")
+        await settle(pilot)
+        assert main.settings.condition == "loaded"
+        assert cell(main.table, "mono", "Cc", "power").startswith("–")
+
+
+# --------------------------------------------------------------------------------------------
+# invalid inputs
+
+
+INVALID_INPUTS = [
+    ("motor_mass_kg", "-1"),          # negative mass
+    ("regen_efficiency", "70"),       # η above 65 %
+    ("regen_efficiency", "-5"),       # η below 0 %
+    ("rotor_inertia_kg_m2", "abc"),   # not a number
+    ("transmission_ratio_hip", "0"),  # ratio must be > 0
+    ("thigh_length_m", "nan"),        # not finite
+]
+
+
+async def paste_into(pilot, app, field: str, text: str) -> None:
+    """Replace a field's whole text at once (as a paste)."""
+    app.screen.query_one(f"#{input_id(field)}").value = text
+    await settle(pilot)
+
+
+async def test_invalid_inputs_are_refused_and_results_kept(synthetic_db):
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        for i, (field, text) in enumerate(INVALID_INPUTS):
+            before = main.results
+            shown = cell(main.table, "bi", "Cc", "power_regen")
+            settings = main.settings
+            gen = main.timing.generation
+            await paste_into(pilot, app, field, text)
+            assert main.settings == settings, field
+            assert main.timing.generation == gen and main.results is before, field
+            assert cell(main.table, "bi", "Cc", "power_regen") == shown
+            err = main.query_one(f"#err-{field.replace('_', '-')}")
+            assert "visible" in err.classes, field
+            assert str(err.render()).strip(), field
+            assert "refused" in str(main.query_one("#status").render())
+            # a valid value afterwards is accepted and clears the error
+            good = f"{20 + 5 * i}" if field == "regen_efficiency" else f"{0.45 + 0.01 * i:.2f}"
+            await paste_into(pilot, app, field, good)
+            assert main.timing.generation == gen + 1, field
+            assert "visible" not in err.classes, field
+
+
+async def test_settings_validate_refusal_names_the_field(synthetic_db):
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        gen = main.timing.generation
+        main.post_message(SettingEdited("regen_efficiency", 0.9))  # bypasses the field validator
+        await settle(pilot)
+        assert main.settings.regen_efficiency == 0.0 and main.timing.generation == gen
+        err = main.query_one("#err-regen-efficiency")
+        assert "regen_efficiency" in str(err.render())
+
+
+# --------------------------------------------------------------------------------------------
+# CSV export
+
+
+async def test_export_csv_has_settings_header_and_table(synthetic_db, tmp_path):
+    app = ExoParetoApp(synthetic_db, overrides={"regen_efficiency": "0.4", "sort": "power:desc"},
+                       export_dir=tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        await pilot.press("e")
+        await settle(pilot)
+        path = tmp_path / "exopareto_exopareto_noload.csv"
+        assert path.exists()
+        text = path.read_text()
+        header = [ln for ln in text.splitlines() if ln.startswith("#")]
+        assert any("regen_efficiency = 0.4" in ln for ln in header)
+        assert any("motor_peak_torque_nm = 2.0" in ln for ln in header)
+        assert any("transmission_ratio_hip = auto" in ln for ln in header)
+        assert any(ln.startswith("# source: exopareto") for ln in header)
+        frame = pl.read_csv(path, comment_prefix="#")
+        assert frame.height == main.table.row_count
+        assert frame["power_w_per_kg_mean"].to_list() == sorted(frame["power_w_per_kg_mean"].to_list(),
+                                                                reverse=True)
+        shown = main.table.shown_frame
+        assert frame["label"].to_list() == shown["label"].to_list()
+        assert frame["power_regen_w_per_kg_mean"].to_list() == pytest.approx(
+            shown["power_regen_w_per_kg_mean"].to_list())
+
+
+# --------------------------------------------------------------------------------------------
+# store problems → message screen
+
+
+def _old_schema(db: Path) -> None:
+    build_synthetic_store(db)
+    con = duckdb.connect(str(db))
+    con.execute("UPDATE schema_info SET value = '0' WHERE key = 'schema_version'")
+    con.close()
+
+
+def _no_schema(db: Path) -> None:
+    con = duckdb.connect(str(db))
+    con.execute("CREATE TABLE something (x INTEGER)")
+    con.close()
+
+
+def _schema_only(db: Path) -> None:
+    con = duckdb.connect(str(db))
+    store.init_schema(con)
+    con.close()
+
+
+@pytest.mark.parametrize("kind, make", [
+    ("missing", lambda db: None),
+    ("empty", lambda db: db.write_bytes(b"")),
+    ("no_schema", lambda db: db.write_text("this is not a database\n")),
+    ("no_schema", _no_schema),
+    ("old_schema", _old_schema),
+    ("no_results", _schema_only),
+])
+async def test_store_problem_opens_message_screen(tmp_path, kind, make):
+    db = tmp_path / "store.duckdb"
+    make(db)
+    app = ExoParetoApp(db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, StoreErrorScreen)
+        assert screen.problem.kind == kind
+        shown = " ".join(str(w.render()) for w in screen.query(".store-error-command"))
+        assert f"solver build-db --db {db}" in shown
+        assert f"solver import-reference --db {db}" in shown
+        await pilot.press("q")
+
+
+async def test_store_being_rebuilt_then_opens(tmp_path):
+    db = build_synthetic_store(tmp_path / "store.duckdb")
+    marker = store.building_marker(db)
+    marker.write_text(str(os.getpid()))  # a live writer (this process)
+    app = ExoParetoApp(db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        assert isinstance(app.screen, StoreErrorScreen)
+        assert app.screen.problem.kind == "rebuilding"
+        assert "being rebuilt" in str(app.screen.query_one("#store-error-title").render())
+        marker.unlink()  # the writer finished
+        await pilot.press("r")
+        await settle(pilot)
+        assert isinstance(app.screen, MainScreen)
+
+
+def test_check_store_accepts_a_good_store(synthetic_db):
+    assert check_store(synthetic_db) is None
+
+
+# --------------------------------------------------------------------------------------------
+# --set and --snapshot
+
+
+def test_apply_overrides_names_the_bad_setting():
+    s, view = apply_overrides(Settings(), {"regen_efficiency": "0.3", "design_a": "bi:Cc",
+                                           "transmission_ratio_knee": "auto", "placement": "mono_shank"})
+    assert s.regen_efficiency == 0.3 and s.placement == "mono_shank" and view.design_a == ("bi", "Cc")
+    with pytest.raises(ValueError, match="regen_efficiency"):
+        apply_overrides(Settings(), {"regen_efficiency": "0.9"})
+    with pytest.raises(ValueError, match="motor_mass_kg"):
+        apply_overrides(Settings(), {"motor_mass_kg": "heavy"})
+    with pytest.raises(ValueError, match="unknown name"):
+        apply_overrides(Settings(), {"not_a_field": "1"})
+
+
+def test_snapshot_writes_svg(synthetic_db, tmp_path, capsys):
+    from exopareto.app.__main__ import main
+
+    out = tmp_path / "shot.svg"
+    rc = main(["--db", str(synthetic_db), "--snapshot", str(out), "--size", "160x45",
+               "--set", "regen_efficiency=0.3", "--set", "condition=loaded"])
+    assert rc == 0
+    svg = out.read_text()
+    assert svg.lstrip().startswith("<svg") and "</svg>" in svg
+    assert "loaded" in svg and "Red" in svg
+    assert main(["--db", str(synthetic_db), "--snapshot", str(out), "--set", "regen_efficiency=2"]) == 2
+    assert "regen_efficiency" in capsys.readouterr().err
+
+
+def test_snapshot_of_missing_store_exits_1(tmp_path):
+    from exopareto.app.__main__ import main
+
+    out = tmp_path / "missing.svg"
+    assert main(["--db", str(tmp_path / "nope.duckdb"), "--snapshot", str(out)]) == 1
+    assert "solver build-db" in out.read_text().replace("&#160;", " ")
+
+
+# --------------------------------------------------------------------------------------------
+# keyboard: help screen, command palette, sort keys, Pareto view
+
+
+async def test_help_screen_and_keys(synthetic_db):
+    from exopareto.app.widgets.help_screen import HelpScreen
+
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        await pilot.press("question_mark")
+        await settle(pilot)
+        assert isinstance(app.screen, HelpScreen)
+        await pilot.press("escape")
+        await settle(pilot)
+        assert app.screen is main
+        # s cycles the sort column (first: device), r reverses
+        main.table.focus()
+        await pilot.press("s")
+        await pilot.pause()
+        assert main.table.sort_key == "device"
+        await pilot.press("p")
+        await pilot.pause()
+        assert main.view.pareto == "raw"
+        assert main.query_one("#pareto").n_points == 2 * 5  # 5 limited designs per device
+        await pilot.press("i")
+        await pilot.pause()
+        assert app.focused.id == input_id("motor_peak_torque_nm")
+        await pilot.press("escape")
+        await pilot.pause()
+        assert app.focused is main.table
+
+
+async def test_command_palette_lists_the_app_commands(synthetic_db):
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        titles = [c.title for c in app.get_system_commands(app.screen)]
+        for expected in ("Export table to CSV", "Pick design A", "Pick design B", "Switch condition",
+                         "Sort by P regen W/kg", "Use source reference", "Help"):
+            assert expected in titles
+        cmd = next(c for c in app.get_system_commands(app.screen) if c.title == "Use source reference")
+        cmd.callback()
+        await settle(pilot)
+        assert app.screen.grid.source == "reference"
+        # the second source of the synthetic store has no profiles: the panel says so
+        assert app.screen.query_one("#rmse", RmseTable).message.startswith("Source 'reference' has no")
+
+
+async def test_condition_missing_from_source_is_refused_cleanly(tmp_path):
+    db = build_synthetic_store(tmp_path / "noload_only.duckdb", conditions=("noload",))
+    app = ExoParetoApp(db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        before = main.results
+        await pilot.press("c")  # ask for 'loaded', which this store does not have
+        await settle(pilot)
+        assert isinstance(app.screen, MainScreen)
+        assert main.settings.condition == "noload" and main.results is before
+        assert "condition" in str(main.query_one("#status").render())
+
+
+async def test_in_place_update_widens_a_column_for_longer_values(synthetic_db):
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        width = main.table.columns["n_hip"].content_width
+        # a weak motor needs a large gear: N = T_limit / T_m = 70 / 0.01 = 7000
+        await paste_into(pilot, app, "motor_peak_torque_nm", "0.01")
+        assert numbers(cell(main.table, "mono", "Aa", "n_hip"))[0] == pytest.approx(7000.0)
+        texts = [str(main.table.get_cell(k, "n_hip")) for k in main.table.rows]
+        assert max(len(t) for t in texts) > width
+        assert main.table.columns["n_hip"].content_width >= max(len(t) for t in texts)
+
+
+def test_every_settings_field_has_an_input():
+    from exopareto.app.widgets.inputs_panel import ALL_FIELDS, SELECT_FIELDS
+
+    names = {f.name for f in dataclasses.fields(Settings)}
+    assert names == set(ALL_FIELDS) | set(SELECT_FIELDS)
+
+
+async def test_header_click_sorts(synthetic_db):
+    app = ExoParetoApp(synthetic_db)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        table = app.screen.table
+        x = 0
+        for col in table.ordered_columns:
+            if col.key.value == "power_regen":
+                break
+            x += col.get_render_width(table)
+        border = 1
+        assert await pilot.click("#table", offset=(border + x + 2, border))
+        await settle(pilot)
+        assert table.sort_key == "power_regen" and not table.sort_descending
+        shown = table.shown_frame["power_regen_w_per_kg_mean"].to_list()
+        assert shown == sorted(shown)
+        assert await pilot.click("#table", offset=(border + x + 2, border))  # again: reverse
+        await settle(pilot)
+        assert table.sort_descending
+
+
+async def test_status_shows_paired_difference_of_designs(synthetic_db):
+    """Status bar: B − A reduction as mean ± SD over per-subject means with a paired t-test
+    (calculator.core.design_difference), on the synthetic store."""
+    app = ExoParetoApp(synthetic_db, overrides={"design_a": "mono:Aa", "design_b": "bi:Ee"})
+    async with app.run_test(size=(200, 48)) as pilot:
+        await settle(pilot)
+        status = str(app.screen.query_one("#status").render())
+        grid = core.load_grid(synthetic_db, core.list_sources(synthetic_db)[0])
+        d = core.design_difference(grid, app.screen.settings, ("mono", "Aa"), ("bi", "Ee"), "reduction_pct")
+        assert "B−A" in status and f"red. {d['diff_mean']:+.1f}±{d['diff_sd']:.1f}" in status

@@ -1,0 +1,130 @@
+"""The `solver` CLI on the real data: run, build-db (the full 2,226-simulation grid), db info,
+report on our own grid; and clear errors on bad input."""
+
+import json
+
+import duckdb
+import pytest
+
+from exopareto.cli import main
+
+V_SIM = ["source", "subject_id", "trial", "condition", "device", "label", "hip_limit_nm", "knee_limit_nm",
+         "metabolic_w_per_kg", "metabolic_reduction_pct", "hip_abs_power_w_per_kg", "knee_abs_power_w_per_kg",
+         "hip_pos_power_w_per_kg", "knee_pos_power_w_per_kg", "hip_neg_power_w_per_kg", "knee_neg_power_w_per_kg",
+         "hip_max_pos_power_w_per_kg", "knee_max_pos_power_w_per_kg", "hip_peak_torque_nm", "knee_peak_torque_nm",
+         "reserve_rms_nm", "status"]
+
+
+def _json(capsys):
+    return json.loads(capsys.readouterr().out)
+
+
+def test_run_prints_v_simulations_columns(capsys):
+    assert main(["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--device", "mono",
+                 "--hip", "50", "--knee", "60", "--json"]) == 0
+    out = _json(capsys)
+    assert list(out)[:10] == V_SIM[:10] and set(V_SIM) <= set(out)
+    assert out["label"] == "Cb" and out["hip_peak_torque_nm"] <= 50 + 1e-9
+    assert 5 < out["metabolic_reduction_pct"] < 90
+    assert main(["run", "--subject", "5", "--trial", "1", "--condition", "noload", "--device", "none", "--json"]) == 0
+    base = _json(capsys)
+    assert base["label"] == "unassisted" and base["metabolic_reduction_pct"] == 0
+    assert base["hip_abs_power_w_per_kg"] is None
+    assert main(["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--device", "bi", "--json"]) == 0
+    assert _json(capsys)["label"] == "ideal"
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["run", "--subject", "99", "--trial", "1", "--condition", "noload", "--device", "mono"], "subject '99'"),
+    (["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--device", "mono", "--hip", "-3",
+      "--knee", "40"], "--hip"),
+    (["build-db", "--db", "x.duckdb", "--limits", "70:30:5"], "--limits"),
+    (["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--device", "mono", "--hip", "1500",
+      "--knee", "40"], "exceeds the actuator optimal force"),
+    (["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--device", "mono", "--frames", "123"],
+     "--frames"),
+])
+def test_bad_input_is_one_clear_line(argv, needle, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and needle in err and "Traceback" not in err
+
+
+def test_build_db_full_grid_and_info_and_report(tmp_path, capsys):
+    db = tmp_path / "exopareto.duckdb"
+    assert main(["build-db", "--db", str(db), "--quiet", "--json"]) == 0
+    summary = _json(capsys)
+    assert summary["simulations"] == 2226 and summary["status_counts"] == {"ok": 2226}
+    con = duckdb.connect(str(db), read_only=True)
+    counts = dict(((c, d), n) for c, d, n in con.execute(
+        "SELECT condition, device, count(*) FROM v_simulations GROUP BY ALL").fetchall())
+    assert counts == {("noload", "none"): 21, ("loaded", "none"): 21, ("noload", "mono"): 546,
+                      ("loaded", "mono"): 546, ("noload", "bi"): 546, ("loaded", "bi"): 546}
+    assert con.execute("SELECT count(*) FROM v_profiles").fetchall()[0][0] == 2226 * 101
+    # every torque limit respected on the whole grid
+    worst = con.execute("SELECT max(greatest(hip_peak_torque_nm - hip_limit_nm, knee_peak_torque_nm - knee_limit_nm)) "
+                        "FROM v_simulations WHERE hip_limit_nm IS NOT NULL").fetchall()[0][0]
+    assert worst <= 1e-9
+    # unassisted reserves below 5 % of the peak joint moment in every trial
+    assert con.execute("SELECT max(greatest(hip_reserve_peak_pct, knee_reserve_peak_pct)) FROM v_simulations "
+                       "WHERE device='none'").fetchall()[0][0] < 5.0
+    con.close()
+    assert main(["db", "info", "--db", str(db), "--json"]) == 0
+    info = _json(capsys)
+    assert info["schema_version"] == 1 and info["simulations"]["exopareto"]["loaded"]["bi"] == 546
+    assert main(["report", "--db", str(db), "--source", "exopareto", "--json"]) == 0
+    rep = _json(capsys)
+    assert rep["has_profiles"] and rep["status_counts"] == {"ok": 2226}
+    for cond in ("noload", "loaded"):
+        ideal = {r["device"]: r for r in rep["conditions"][cond]["ideal"]}
+        # identity on our own grid: ideal mono and bi save the same, bi needs different power
+        assert ideal["mono"]["reduction_pct_mean"] == pytest.approx(ideal["bi"]["reduction_pct_mean"], abs=1e-6)
+        assert ideal["mono"]["power_w_per_kg_mean"] != pytest.approx(ideal["bi"]["power_w_per_kg_mean"], rel=1e-3)
+
+
+def test_run_dynamic_mode_close_to_static(capsys):
+    """The collocation mode (activation dynamics) on one real trial: limits respected, and the
+    reduction within a few points of the static solution (docs/dynamic.md measures −0.5…−1.1)."""
+    args = ["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--device", "bi",
+            "--hip", "50", "--knee", "60", "--json", "--frames", "100"]
+    assert main(args + ["--mode", "dynamic"]) == 0
+    dyn = _json(capsys)
+    assert main(args) == 0
+    sta = _json(capsys)
+    assert dyn["status"] == "ok" and dyn["n_frames"] == 100
+    assert dyn["hip_peak_torque_nm"] <= 50 + 1e-6 and dyn["knee_peak_torque_nm"] <= 60 + 1e-6
+    assert abs(dyn["metabolic_reduction_pct"] - sta["metabolic_reduction_pct"]) < 3.0
+
+
+def test_run_on_users_own_opensim_files(tmp_path, capsys):
+    """A lab's own OpenSim IK (.mot, degrees) and ID (.sto) files: written here from the real trial
+    05/1 (two cycles tiled), run through `solver run --kinematics/--moments`, and compared with the
+    same trial run from the study layout."""
+    import numpy as np
+
+    from exopareto.datasets import bonab2021, opensim
+
+    t = bonab2021.load_trials()[0]
+    n, T = t.n_frames, t.cycle_duration_s
+    k = np.arange(2 * n + 1)
+    time = k / n * T
+    tile = lambda a: a[k % n]  # noqa: E731
+    ik = opensim.write_storage(tmp_path / "lab_ik.mot", time, {
+        "hip_flexion_r": np.degrees(tile(t.hip_flexion_rad)), "knee_angle_r": np.degrees(tile(t.knee_angle_rad))},
+        in_degrees=True)
+    idf = opensim.write_storage(tmp_path / "lab_id.sto", time, {
+        "hip_flexion_r_moment": tile(t.hip_moment_nm), "knee_angle_r_moment": tile(t.knee_moment_nm)},
+        in_degrees=False)
+    common = ["--device", "mono", "--hip", "50", "--knee", "60", "--json"]
+    assert main(["run", "--kinematics", str(ik), "--moments", str(idf), "--start-s", "0", "--end-s", str(T),
+                 "--mass-kg", str(t.body_mass_kg), "--toe-off-s", str(t.toe_off_pct / 100 * T)] + common) == 0
+    lab = _json(capsys)
+    assert main(["run", "--subject", "05", "--trial", "1", "--condition", "noload"] + common) == 0
+    study = _json(capsys)
+    assert lab["subject_id"] == "lab" and lab["status"] == "ok"
+    assert lab["metabolic_reduction_pct"] == pytest.approx(study["metabolic_reduction_pct"], abs=1.0)
+    assert lab["hip_abs_power_w_per_kg"] == pytest.approx(study["hip_abs_power_w_per_kg"], rel=0.05)
+    # missing companion options are named
+    assert main(["run", "--kinematics", str(ik), "--device", "mono"]) == 2
+    assert "--moments" in capsys.readouterr().err

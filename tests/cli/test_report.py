@@ -1,0 +1,57 @@
+"""`solver report` on a store built from the real reference grid (imported into tmp)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from exopareto.datasets.bonab2021 import default_data_dir
+
+GRID_CSV = Path(default_data_dir()) / "reference" / "grid.csv"
+pytestmark = pytest.mark.skipif(not GRID_CSV.exists(), reason="bonab2021 reference data not available")
+
+
+def test_report_json_on_reference(reference_db, capsys):
+    from exopareto.cli import main
+
+    assert main(["report", "--db", str(reference_db), "--source", "reference", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert set(rep) >= {"source", "settings", "conditions", "status_counts"}
+    loaded = rep["conditions"]["loaded"]
+    assert set(loaded) >= {"ideal", "fronts", "regeneration", "mass_inertia", "non_dominated", "maf"}
+    ideal = {r["device"]: r for r in loaded["ideal"]}
+    print("reference ideal loaded reductions (%):",
+          {d: (round(r["reduction_pct_mean"], 1), round(r["reduction_pct_sd"], 1)) for d, r in ideal.items()})
+    print("reference ideal loaded power (W/kg):", {d: round(r["power_w_per_kg_mean"], 2) for d, r in ideal.items()})
+    for r in ideal.values():
+        assert 10 < r["reduction_pct_mean"] < 35        # published loaded-walking ideal reductions ~20 %
+        assert 1.0 < r["power_w_per_kg_mean"] < 6.0
+        assert r["power_w_per_kg_mean"] == pytest.approx(r["hip_power_w_per_kg_mean"] + r["knee_power_w_per_kg_mean"])
+    # ideal bi needs more absolute power than ideal mono (same joint torques, different actuator powers)
+    assert ideal["bi"]["power_w_per_kg_mean"] > ideal["mono"]["power_w_per_kg_mean"]
+    # bi loaded front exists; mono loaded power is missing in the source → empty front, n/a ranges
+    assert len(loaded["fronts"]["bi"]) >= 3 and loaded["fronts"]["mono"] == []
+    assert loaded["regeneration"]["mono"]["n"] == 0
+    r = loaded["regeneration"]["bi"]
+    assert 0 < r["min"] <= r["max"] < 65                # η·p⁻ < mean|P| at most 65 %
+    m = loaded["mass_inertia"]["bi"]
+    assert 0 < m["min"] <= m["max"]
+    maf = {x["design"]: x for x in loaded["maf"]}
+    assert maf["mono:Cb"]["maf_w_per_kg"] is None and maf["bi:Ec"]["maf_w_per_kg"] is not None
+    assert maf["bi:Ec"]["maf_regen_w_per_kg"] >= maf["bi:Ec"]["maf_w_per_kg"]
+    assert "bi:Ee" in loaded["non_dominated"]["all"] or loaded["non_dominated"]["all"]
+
+
+def test_report_text_and_flags(reference_db, capsys):
+    from exopareto.cli import main
+
+    assert main(["report", "--db", str(reference_db), "--source", "reference", "--condition", "noload",
+                 "--eta", "0.3", "--motor-torque", "3", "--placement", "mono_thigh", "--design", "bi:Aa"]) == 0
+    out = capsys.readouterr().out
+    assert "=== noload ===" in out and "Ideal devices" in out and "bi:Aa" in out and "loaded ===" not in out
+    assert main(["report", "--db", str(reference_db), "--source", "reference", "--design", "bi:Zz"]) == 2
+    assert main(["report", "--db", str(reference_db), "--source", "reference", "--eta", "0.9"]) == 2
+    err = capsys.readouterr().err
+    assert "design" in err and "regen_efficiency" in err
