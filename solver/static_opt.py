@@ -7,11 +7,12 @@ and reserve torques r (free), minimise
 
 subject to, for each joint j,  Σ_i R_ij (a_i F^act_i + F^pas_i) + Σ_k A_kj F_opt u_k + r_j = M_j,
 
-i.e. a strictly convex QP with a diagonal Hessian, two equality constraints and box bounds:
+i.e. a strictly convex QP with a diagonal Hessian, one equality constraint per coordinate (two for
+the hip–knee model, six for an OpenSim model's hips, knees and ankles) and box bounds:
 
     min Σ w_n x_n²   s.t.  B x = d,  lo ≤ x ≤ hi.
 
-Method (dual Newton): for multipliers λ ∈ R² the Lagrangian is minimised in closed form,
+Method (dual Newton): for multipliers λ ∈ R^k the Lagrangian is minimised in closed form,
 x_n(λ) = clip((Bᵀλ)_n / (2 w_n), lo_n, hi_n); the dual g(λ) = Σ w x(λ)² − λᵀ(B x(λ) − d) is
 concave, piecewise quadratic and — because the reserves are free with positive weight — strictly
 concave, with gradient d − B x(λ) and generalized Hessian −B D Bᵀ, D = diag(1/(2w)) over the
@@ -21,7 +22,8 @@ iterations to machine precision; at convergence x(λ) satisfies every KKT condit
 equality residual |B x − d| (N·m) *is* the KKT residual that is reported and tested.
 
 All frames (and any stacked batch, e.g. frames × configurations) are solved simultaneously with
-numpy; each 2×2 Newton system is solved in closed form.
+numpy; each 2×2 Newton system is solved in closed form, larger ones (k > 2) by batched
+``numpy.linalg.solve``.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ ACTUATOR_OPTIMAL_FORCE_NM = 1000.0
 
 @dataclass(frozen=True)
 class QPSolution:
-    """Solution of a batch of frame QPs. Shapes: (n, m), (n, k), (n, 2), (n,)."""
+    """Solution of a batch of frame QPs. Shapes: (n, m), (n, k), (n, j), (n,) (j coordinates)."""
 
     activation: np.ndarray
     control: np.ndarray
@@ -48,7 +50,7 @@ class QPSolution:
     residual_nm: np.ndarray     #: max |B x − d| per frame (N·m): the KKT residual
     iterations: np.ndarray      #: Newton iterations per frame
     converged: np.ndarray       #: bool per frame
-    multipliers: np.ndarray     #: λ (n, 2), cost per N·m
+    multipliers: np.ndarray     #: λ (n, j), cost per N·m
     fallback: np.ndarray | None = None  #: bool per frame: solved by the BVLS fallback
 
 
@@ -70,25 +72,28 @@ def solve_frames(
 
     Parameters
     ----------
-    moment_arm_m : (n, m, 2) moment arms (m) about (hip_flexion, knee_angle), OpenSim sign.
+    moment_arm_m : (n, m, j) moment arms (m) about the j coordinates (hip_flexion, knee_angle for
+        the MyoLeg model; any number for an OpenSim model), OpenSim sign.
     active_force_n : (n, m) muscle force per unit activation (N).
     passive_force_n : (n, m) passive muscle force (N).
-    joint_moment_nm : (n, 2) measured net joint moments (N·m).
-    actuator_map : (2, 2) or (n, 2, 2) ∂φ/∂q of the device (rows actuators hip/knee), or None
+    joint_moment_nm : (n, j) measured net joint moments (N·m).
+    actuator_map : (k, j) or (n, k, j) ∂φ/∂q of the device (rows actuators), or None
         (unassisted; equivalently a zero control bound).
-    control_bound : (2,) or (n, 2) upper bound of |u| per actuator (1 = ideal, T/F_opt if limited).
+    control_bound : (k,) or (n, k) upper bound of |u| per actuator (1 = ideal, T/F_opt if limited).
+    reserve_optimal_force_nm : r_opt (N·m), scalar or (j,) per coordinate.
+    min_activation : lower activation bound, scalar or (m,) per muscle (OpenSim: min_control).
     """
     R = np.asarray(moment_arm_m, float)
     fa = np.asarray(active_force_n, float)
     fp = np.asarray(passive_force_n, float)
     M = np.asarray(joint_moment_nm, float)
-    n, m, _ = R.shape
-    # Constraint matrix per frame B (n, 2, nv): muscles, actuators, reserves.
+    n, m, nj = R.shape
+    # Constraint matrix per frame B (n, j, nv): muscles, actuators, reserves.
     b_mus = np.einsum("nij,ni->nji", R, fa)                       # (n, 2, m)
     d = M - np.einsum("nij,ni->nj", R, fp)                         # (n, 2)
     blocks = [b_mus]
     w = [np.ones(m)]
-    lo = [np.full((n, m), min_activation)]
+    lo = [np.broadcast_to(np.asarray(min_activation, float), (n, m))]
     hi = [np.ones((n, m))]
     k = 0
     if actuator_map is not None:
@@ -103,10 +108,10 @@ def solve_frames(
         w.append(np.ones(k))
         lo.append(-ub)
         hi.append(ub)
-    blocks.append(np.broadcast_to(np.eye(2)[None], (n, 2, 2)))
-    w.append(np.full(2, 1.0 / reserve_optimal_force_nm**2))
-    lo.append(np.full((n, 2), -np.inf))
-    hi.append(np.full((n, 2), np.inf))
+    blocks.append(np.broadcast_to(np.eye(nj)[None], (n, nj, nj)))
+    w.append(np.broadcast_to(1.0 / np.asarray(reserve_optimal_force_nm, float) ** 2, (nj,)))
+    lo.append(np.full((n, nj), -np.inf))
+    hi.append(np.full((n, nj), np.inf))
     B = np.concatenate(blocks, axis=2)
     w = np.concatenate(w)
     lo = np.concatenate(lo, axis=1)
@@ -120,7 +125,7 @@ def solve_frames(
     def dual(lam, x):
         return np.einsum("nv,v->n", x * x, w) - np.einsum("nj,nj->n", lam, np.einsum("njv,nv->nj", B, x) - d)
 
-    lam = np.zeros((n, 2))
+    lam = np.zeros((n, nj))
     x, z = primal(lam)
     g = dual(lam, x)
     iters = np.zeros(n, dtype=int)
@@ -134,11 +139,14 @@ def solve_frames(
         idx = np.nonzero(active)[0]
         Bi = B[idx]
         free = ((z[idx] > lo[idx]) & (z[idx] < hi[idx])).astype(float) * inv2w
-        H = np.einsum("njv,nv,nkv->njk", Bi, free, Bi)             # B D Bᵀ (n, 2, 2), SPD
-        det = H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] * H[:, 1, 0]
+        H = np.einsum("njv,nv,nkv->njk", Bi, free, Bi)             # B D Bᵀ (n, j, j), SPD
         gi = grad[idx]
-        step = np.stack([H[:, 1, 1] * gi[:, 0] - H[:, 0, 1] * gi[:, 1],
-                         -H[:, 1, 0] * gi[:, 0] + H[:, 0, 0] * gi[:, 1]], axis=1) / det[:, None]
+        if nj == 2:
+            det = H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] * H[:, 1, 0]
+            step = np.stack([H[:, 1, 1] * gi[:, 0] - H[:, 0, 1] * gi[:, 1],
+                             -H[:, 1, 0] * gi[:, 0] + H[:, 0, 0] * gi[:, 1]], axis=1) / det[:, None]
+        else:
+            step = np.linalg.solve(H, gi[:, :, None])[:, :, 0]
         slope = np.einsum("nj,nj->n", gi, step)                    # > 0 (ascent direction)
         t = np.ones(idx.size)
         pending = np.ones(idx.size, dtype=bool)
@@ -168,7 +176,7 @@ def solve_frames(
     residual = np.abs(d - np.einsum("njv,nv->nj", B, x)).max(axis=1)
     fallback = residual > max(tol_nm, 1e-7)
     for i in np.nonzero(fallback)[0]:
-        x[i], lam[i] = _solve_frame_bvls(B[i], d[i], w, lo[i], hi[i])
+        x[i], lam[i] = _solve_frame_bvls(B[i], d[i], w, lo[i], hi[i], nj)
     if fallback.any():
         residual = np.abs(d - np.einsum("njv,nv->nj", B, x)).max(axis=1)
     converged = residual <= max(tol_nm, 1e-7)
@@ -184,15 +192,16 @@ def solve_frames(
     )
 
 
-def _solve_frame_bvls(B: np.ndarray, d: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray):
-    """Exact fallback for one frame: eliminate the free reserves (the last two variables),
+def _solve_frame_bvls(B: np.ndarray, d: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                      n_reserves: int = 2):
+    """Exact fallback for one frame: eliminate the free reserves (the last ``n_reserves`` variables),
     r = d − B' x', and solve min Σ w x'² + Σ w_r (d − B'x')² with bounds by scipy's bounded-variable
     least squares (Stark & Parker 1995). Used where the dual Newton iteration stalls, which happens
     (rarely: 1 frame in 18.6 M on the 2 N·m grid) when a tightly bounded, very cheap actuator
     switches between its bounds within a tiny band of multipliers."""
     from scipy.optimize import lsq_linear
 
-    nv = B.shape[1] - 2
+    nv = B.shape[1] - n_reserves
     sw = np.sqrt(w[:nv])
     swr = np.sqrt(w[nv:])
     C = np.vstack([np.diag(sw), swr[:, None] * B[:, :nv]])
@@ -204,7 +213,7 @@ def _solve_frame_bvls(B: np.ndarray, d: np.ndarray, w: np.ndarray, lo: np.ndarra
     return np.concatenate([xv, r]), lam
 
 
-def objective(sol: QPSolution, reserve_optimal_force_nm: float = RESERVE_OPTIMAL_FORCE_NM) -> np.ndarray:
+def objective(sol: QPSolution, reserve_optimal_force_nm=RESERVE_OPTIMAL_FORCE_NM) -> np.ndarray:
     """Cost J per frame (dimensionless)."""
     return ((sol.activation ** 2).sum(1) + (sol.control ** 2).sum(1)
             + ((sol.reserve_nm / reserve_optimal_force_nm) ** 2).sum(1))

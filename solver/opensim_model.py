@@ -1,0 +1,420 @@
+"""Musculoskeletal geometry of a user's OpenSim model (``.osim``), read through the OpenSim API.
+
+The provider mirrors :class:`exopareto.solver.model.MuscleModel` (MyoLeg): for frames of
+coordinate values it returns a :class:`~exopareto.solver.model.MuscleGeometry` — musculotendon
+length (m), lengthening velocity (m/s), moment arms (m) about every *actuated* coordinate, and the
+rigid-tendon force capacity per unit activation and passive force (N) — plus the per-muscle
+parameters (max isometric force, optimal fibre length, tendon slack length, pennation at optimal
+fibre length). The solver (:mod:`exopareto.solver.static_opt`), the metabolic model
+(:mod:`exopareto.solver.metabolics`) and the store consume it unchanged.
+
+OpenSim is an optional extra (``pip install "exopareto[opensim]"``, PyPI package ``opensim``):
+importing this module does not import it; building a model without it raises
+:class:`OpenSimMissingError` naming the extra.
+
+Conventions and methods (docs/model.md, "OpenSim models"):
+
+- Coordinates in the model's own units (rad for rotational, m for translational), in the model's
+  coordinate order; sign = OpenSim's (``hip_flexion``, ``knee_angle``, ``ankle_angle`` of
+  gait2392/gait10dof: flexion / dorsiflexion positive, the knee *extension* positive in
+  gait10dof — whatever the model defines).
+- Musculotendon length ``L`` = ``Muscle.getLength`` after ``realizePosition``. Moment arm
+  ``r = −∂L/∂q`` by central differences of ``L`` (step :data:`FD_STEP`), which is what OpenSim's
+  ``computeMomentArm`` returns for a path whose length depends on q alone (checked in
+  tests/solver/test_opensim_model.py to < 1e-7 m); one ``realizePosition`` per perturbation gives
+  all muscles at once (≈ 13 realisations per frame for 6 coordinates, instead of one
+  ``computeMomentArm`` call per muscle × coordinate).
+- Actuated coordinates: the unlocked coordinates about which some muscle has a moment arm larger
+  than :data:`CROSSING_THRESHOLD_M` at one of a few probe poses (for gait10dof: hip, knee and ankle
+  of both legs; the pelvis and lumbar coordinates carry no muscle and are left to the residuals).
+- Force capacity (rigid tendon, OpenSim ``Millard2012EquilibriumMuscle`` with
+  ``ignore_tendon_compliance``; what OpenSim's StaticOptimization uses through
+  ``calcInextensibleTendonActiveFiberForce(s, 1)``): fibre length from the fixed-width pennation
+  model ``l_m = sqrt((L − l_Ts)² + (l_opt sin α₀)²)`` (clamped at the muscle's minimum fibre
+  length), ``cos α = (L − l_Ts)/l_m``, fibre velocity ``v_m = v_MT cos α``; active capacity
+  ``F0 · f_L(l_m/l_opt) · f_V(v_m/(l_opt v_max)) · cos α`` with the muscle's own Millard curves
+  evaluated by the API (``calcValue``); the projection cos α follows OpenSim SO by default (see
+  :data:`PENNATION_MODES`). Passive fibre force ``F0 · f_PE(l̃) · cos α`` only with
+  ``passive=True``: OpenSim's StaticOptimization overrides each muscle's force with a·F_opt and so
+  applies no passive force (its forces + reserves reproduce the inverse-dynamics moments to
+  < 0.001 N·m on the shared example; adding passive forces would leave 2–3 N·m RMS).
+
+References: Millard, M., Uchida, T., Seth, A., Delp, S. L. (2013). Flexing computational muscle:
+modeling and simulation of musculotendon dynamics. J Biomech Eng 135(2):021005. Delp, S. L. et al.
+(2007). OpenSim: open-source software to create and analyze dynamic simulations of movement. IEEE
+TBME 54(11):1940–1950.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exopareto.datasets.errors import DataError
+
+from .model import MuscleGeometry
+
+#: Central-difference step for ∂L/∂q (rad or m). Truncation error O(h²·L''') < 1e-12 m and
+#: round-off ≈ 1e-16·L/h < 1e-10 m for musculotendon lengths below 1 m.
+FD_STEP = 1e-6
+#: A muscle "crosses" a coordinate when |∂L/∂q| exceeds this (m/rad) at any probe pose.
+CROSSING_THRESHOLD_M = 1e-4
+#: Offsets (rad) of the probe poses from the default pose used to find crossings.
+PROBE_OFFSETS_RAD = (-0.4, 0.0, 0.4)
+
+#: Slow-twitch fibre ratios of the Gait10dof18musc / gait2354 muscles: the
+#: ``ratio_slow_twitch_fibers`` of the Umberger2010 probe in opensim-models
+#: ``Pipelines/Gait10dof18musc/OutputReference/subject01_metabolics.osim`` (the example's own
+#: metabolics model). Used when the model has no Umberger probe of its own; else 0.5 (the probe's
+#: default) for unknown names.
+GAIT10DOF_SLOW_TWITCH_RATIO: dict[str, float] = {
+    "hamstrings": 0.49, "bifemsh": 0.53, "glut_max": 0.55, "iliopsoas": 0.50, "rect_fem": 0.39,
+    "vasti": 0.50, "gastroc": 0.54, "soleus": 0.80, "tib_ant": 0.70,
+}
+#: OpenSim Umberger2010 probe default slow-twitch ratio (``ratio_slow_twitch_fibers``).
+DEFAULT_SLOW_TWITCH_RATIO = 0.5
+
+
+#: How the active force capacity is projected onto the tendon:
+#: - ``"opensim_so"``: exactly as OpenSim 4.x's StaticOptimization (through
+#:   ``Millard2012EquilibriumMuscle::calcActiveFiberForceAlongTendon``), which evaluates the
+#:   pennation angle with the *normalised* fibre length l̃ as if it were a length in metres,
+#:   sin α = l_opt sin α₀ / l̃ — so cos α ≈ 1 (≥ 0.9994 for gait10dof). Reproducing it is what
+#:   makes activations comparable with OpenSim SO's.
+#: - ``"physical"``: the fixed-width pennation model's real angle, sin α = l_opt sin α₀ / l_m
+#:   (what the muscle's forward dynamics uses); up to 9 % less force for the soleus.
+PENNATION_MODES = ("opensim_so", "physical")
+
+
+class OpenSimMissingError(ImportError):
+    """The optional dependency ``opensim`` is not installed."""
+
+
+def opensim_module():
+    """Import the OpenSim Python bindings (lazily), with a clear error naming the extra."""
+    try:
+        import opensim
+    except ImportError as exc:  # pragma: no cover - exercised only without the extra
+        raise OpenSimMissingError(
+            "OpenSim models need the optional extra: pip install 'exopareto[opensim]' "
+            f"(PyPI package opensim==4.6; import failed: {exc})") from exc
+    opensim.Logger.setLevelString("error")
+    return opensim
+
+
+def available() -> bool:
+    """True if the OpenSim bindings can be imported."""
+    try:
+        opensim_module()
+    except OpenSimMissingError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class OpenSimGeometry(MuscleGeometry):
+    """:class:`MuscleGeometry` plus the rigid-tendon fibre state (arrays (n, m)).
+
+    ``moment_arm_m`` is (n, m, k) over :attr:`OpenSimModel.dofs`; ``norm_fiber_length`` is
+    l_m/l_opt and ``norm_fiber_velocity`` v_m/l_opt (l_opt/s, lengthening positive).
+    """
+
+    fiber_length_m: np.ndarray = None
+    fiber_velocity_m_s: np.ndarray = None
+    cos_pennation: np.ndarray = None
+    #: f_L(l̃): the probe's ``F_iso`` (OpenSim ``getActiveForceLengthMultiplier``).
+    active_force_length_multiplier: np.ndarray = None
+    #: f_V(ṽ) (dimensionless).
+    force_velocity_multiplier: np.ndarray = None
+
+
+class OpenSimModel:
+    """Muscle geometry of an OpenSim model, one ``Model``/``State`` per instance (not thread-safe).
+
+    Build through :func:`get_opensim_model` (cached per file path and modification time).
+    """
+
+    def __init__(self, path: str | os.PathLike, actuated: tuple[str, ...] | None = None,
+                 pennation: str = "opensim_so", passive: bool = False):
+        if pennation not in PENNATION_MODES:
+            raise ValueError(f"pennation {pennation!r}: expected one of {', '.join(PENNATION_MODES)}")
+        osim = opensim_module()
+        self.pennation = pennation
+        #: Whether the passive fibre force enters the moment balance (OpenSim SO: no).
+        self.passive = bool(passive)
+        p = Path(path)
+        if not p.is_file():
+            raise FileNotFoundError(f"{p}: OpenSim model file not found")
+        self.path = str(p)
+        self.opensim_version = getattr(osim, "__version__", "unknown")
+        try:
+            self._model = osim.Model(self.path)
+            self._state = self._model.initSystem()
+        except Exception as exc:  # OpenSim raises RuntimeError subclasses with its own message
+            raise DataError(f"OpenSim could not load the model: {exc}", file=self.path) from None
+        m = self._model
+        self.name = m.getName()
+        cs = m.getCoordinateSet()
+        self._coords = [cs.get(i) for i in range(cs.getSize())]
+        self.coordinate_names = tuple(c.getName() for c in self._coords)
+        self.coordinate_locked = np.array([bool(c.getDefaultLocked()) for c in self._coords])
+        self.coordinate_default = np.array([c.getDefaultValue() for c in self._coords])
+        self._has_constraints = any(m.getConstraintSet().get(i).isEnforced(self._state)
+                                    for i in range(m.getConstraintSet().getSize()))
+
+        mset = m.getMuscles()
+        muscles, others = [], []
+        for i in range(mset.getSize()):
+            mu = mset.get(i)
+            if not mu.get_appliesForce():
+                continue
+            mill = osim.Millard2012EquilibriumMuscle.safeDownCast(mu)
+            (muscles if mill is not None else others).append(mill if mill is not None else mu)
+        if others:
+            kinds = sorted({o.getConcreteClassName() for o in others})
+            raise DataError(f"muscles of type {', '.join(kinds)} ({others[0].getName()}, …) are not "
+                            "supported; only Millard2012EquilibriumMuscle", file=self.path,
+                            field=others[0].getName())
+        if not muscles:
+            raise DataError("the model has no (force-applying) Millard2012EquilibriumMuscle",
+                            file=self.path)
+        self._muscles = muscles
+        self.muscles = tuple(mu.getName() for mu in muscles)
+        self.max_isometric_force_n = np.array([mu.getMaxIsometricForce() for mu in muscles])
+        self.optimal_fiber_length_m = np.array([mu.getOptimalFiberLength() for mu in muscles])
+        self.tendon_slack_length_m = np.array([mu.getTendonSlackLength() for mu in muscles])
+        self.pennation_at_optimal_rad = np.array(
+            [mu.getPennationAngleAtOptimalFiberLength() for mu in muscles])
+        self.max_contraction_velocity_l0_s = np.array(
+            [mu.getMaxContractionVelocity() for mu in muscles])
+        self.min_fiber_length_m = np.array([mu.getMinimumFiberLength() for mu in muscles])
+        self.min_control = np.array([mu.getMinControl() for mu in muscles])
+        self.max_control = np.array([mu.getMaxControl() for mu in muscles])
+        self.fiber_damping = np.array([mu.getFiberDamping() for mu in muscles])
+        self._fal = [mu.getActiveForceLengthCurve() for mu in muscles]
+        self._fv = [mu.getForceVelocityCurve() for mu in muscles]
+        self._fpe = [mu.getFiberForceLengthCurve() for mu in muscles]
+        #: Muscle "width" l_opt·sin α₀ of the fixed-width pennation model (m).
+        self._height = self.optimal_fiber_length_m * np.sin(self.pennation_at_optimal_rad)
+
+        crossing = self._probe_crossings()                         # (m, K) bool
+        if actuated is None:
+            use = crossing.any(axis=0) & ~self.coordinate_locked
+            self.dofs = tuple(n for n, u in zip(self.coordinate_names, use) if u)
+        else:
+            unknown = [a for a in actuated if a not in self.coordinate_names]
+            if unknown:
+                raise DataError(f"unknown coordinate {unknown[0]!r} (model coordinates: "
+                                f"{', '.join(self.coordinate_names)})", file=self.path,
+                                field=unknown[0])
+            self.dofs = tuple(actuated)
+        self._dof_idx = np.array([self.coordinate_names.index(d) for d in self.dofs], dtype=int)
+        self.crosses = crossing[:, self._dof_idx]                  # (m, k) bool
+        if not self.dofs:
+            raise DataError("no muscle crosses any unlocked coordinate", file=self.path)
+        self.slow_twitch_fraction = self._slow_twitch_ratios()
+        self._cache: dict[str, OpenSimGeometry] = {}
+
+    # ------------------------------------------------------------------ evaluation
+    def _set_pose(self, q: np.ndarray) -> None:
+        s = self._state
+        for c, v, locked in zip(self._coords, q, self.coordinate_locked):
+            if not locked:
+                c.setValue(s, float(v), False)
+        if self._has_constraints:
+            self._model.assemble(s)
+        self._model.realizePosition(s)
+
+    def _lengths(self) -> np.ndarray:
+        s = self._state
+        return np.array([mu.getLength(s) for mu in self._muscles])
+
+    def _lengths_and_dldq(self, q: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """L (m,) at pose q (all coordinates) and ∂L/∂q (m, len(idx)) by central differences."""
+        self._set_pose(q)
+        length = self._lengths()
+        d = np.empty((length.size, idx.size))
+        for col, j in enumerate(idx):
+            qp = q.copy()
+            qp[j] += FD_STEP
+            self._set_pose(qp)
+            lp = self._lengths()
+            qp[j] -= 2 * FD_STEP
+            self._set_pose(qp)
+            lm = self._lengths()
+            d[:, col] = (lp - lm) / (2 * FD_STEP)
+        return length, d
+
+    def _probe_crossings(self) -> np.ndarray:
+        all_idx = np.arange(len(self._coords))
+        out = np.zeros((len(self._muscles), len(self._coords)), dtype=bool)
+        for off in PROBE_OFFSETS_RAD:
+            q = self.coordinate_default.copy()
+            rot = np.array([c.getMotionType() == 1 for c in self._coords])   # 1 = Rotational
+            q[rot] += off
+            _, d = self._lengths_and_dldq(q, all_idx)
+            out |= np.abs(d) > CROSSING_THRESHOLD_M
+        out[:, self.coordinate_locked] = False
+        return out
+
+    def _slow_twitch_ratios(self) -> np.ndarray:
+        """Slow-twitch ratios: the model's own Umberger2010 probe if it has one, else the
+        Gait10dof18musc table (:data:`GAIT10DOF_SLOW_TWITCH_RATIO`), else 0.5."""
+        osim = opensim_module()
+        from_probe: dict[str, float] = {}
+        probes = self._model.getProbeSet()
+        for i in range(probes.getSize()):
+            pr = osim.Umberger2010MuscleMetabolicsProbe.safeDownCast(probes.get(i))
+            if pr is None:
+                continue
+            ps = pr.get_Umberger2010MuscleMetabolicsProbe_MetabolicMuscleParameterSet()
+            for k in range(ps.getSize()):
+                par = ps.get(k)
+                from_probe[par.getName()] = float(par.get_ratio_slow_twitch_fibers())
+        out = []
+        for name in self.muscles:
+            base = name[:-2] if name.endswith(("_r", "_l")) else name
+            out.append(from_probe.get(name, GAIT10DOF_SLOW_TWITCH_RATIO.get(base, DEFAULT_SLOW_TWITCH_RATIO)))
+        return np.array(out, dtype=float)
+
+    def coordinate_frames(self, values: dict[str, np.ndarray], n: int | None = None) -> np.ndarray:
+        """(n, K) array over all model coordinates from ``{name: (n,) array}``; absent
+        coordinates are held at their default value."""
+        lengths = {np.asarray(v).shape[0] for v in values.values()}
+        if n is None:
+            if len(lengths) != 1:
+                raise DataError(f"coordinate arrays of different lengths {sorted(lengths)}",
+                                field="coordinates")
+            n = lengths.pop()
+        q = np.tile(self.coordinate_default, (n, 1))
+        for name, v in values.items():
+            if name not in self.coordinate_names:
+                raise DataError(f"not a coordinate of the model ({', '.join(self.coordinate_names)})",
+                                file=self.path, field=name)
+            q[:, self.coordinate_names.index(name)] = np.asarray(v, float)
+        return q
+
+    def geometry(self, q: np.ndarray, qdot: np.ndarray | None = None) -> OpenSimGeometry:
+        """Geometry and rigid-tendon force capacity at n frames.
+
+        ``q``, ``qdot``: (n, K) over :attr:`coordinate_names` (rad or m; rad/s or m/s; qdot None =
+        0). Results are cached per (q, qdot) content: a grid over one trial computes them once.
+        """
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        K = len(self.coordinate_names)
+        if q.ndim != 2 or q.shape[1] != K:
+            raise DataError(f"expected coordinates of shape (n, {K}), got {q.shape}", field="q")
+        qd = np.zeros_like(q) if qdot is None else np.asarray(qdot, dtype=float)
+        if qd.shape != q.shape:
+            raise DataError(f"speeds shape {qd.shape} != coordinates shape {q.shape}", field="qdot")
+        for name, a in (("q", q), ("qdot", qd)):
+            bad = np.argwhere(~np.isfinite(a))
+            if bad.size:
+                r, c = bad[0]
+                raise DataError("non-finite value", field=f"{name}:{self.coordinate_names[c]}",
+                                row=int(r))
+        key = hashlib.sha1(q.tobytes() + qd.tobytes()).hexdigest()
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit
+        n, nm, k = q.shape[0], len(self.muscles), self._dof_idx.size
+        length = np.empty((n, nm))
+        dldq = np.empty((n, nm, k))
+        for f in range(n):
+            length[f], dldq[f] = self._lengths_and_dldq(q[f].copy(), self._dof_idx)
+        # Coordinates not actuated still move the muscles (e.g. none in gait10dof): their speeds
+        # enter the lengthening velocity only through actuated ones, by construction of `crosses`.
+        velocity = np.einsum("nmk,nk->nm", dldq, qd[:, self._dof_idx])
+        geo = self._forces(length, velocity, -dldq)
+        if len(self._cache) > 32:
+            self._cache.clear()
+        self._cache[key] = geo
+        return geo
+
+    def _curve(self, curves, x: np.ndarray) -> np.ndarray:
+        out = np.empty_like(x)
+        for i, c in enumerate(curves):
+            col = x[:, i]
+            out[:, i] = [c.calcValue(float(v)) for v in col]
+        return out
+
+    def _forces(self, length: np.ndarray, velocity: np.ndarray, moment_arm: np.ndarray) -> OpenSimGeometry:
+        lopt, f0 = self.optimal_fiber_length_m, self.max_isometric_force_n
+        x = length - self.tendon_slack_length_m
+        lm_raw = np.sqrt(x * x + self._height**2)
+        lm = np.maximum(lm_raw, self.min_fiber_length_m)
+        cos_a = np.sqrt(np.clip(1.0 - (self._height / lm) ** 2, 0.0, 1.0))
+        vm = velocity * cos_a                       # rigid tendon: v_m = v_MT cos α (true angle)
+        l_norm = lm / lopt
+        if self.pennation == "opensim_so":
+            # OpenSim's calcActiveFiberForceAlongTendon: calcPennationAngle(l̃) (see PENNATION_MODES)
+            cos_proj = np.sqrt(np.clip(1.0 - (self._height / l_norm) ** 2, 0.0, 1.0))
+        else:
+            cos_proj = cos_a
+        v_norm = vm / (lopt * self.max_contraction_velocity_l0_s)
+        fal = self._curve(self._fal, l_norm)
+        fv = self._curve(self._fv, v_norm)
+        fpe = self._curve(self._fpe, l_norm)
+        return OpenSimGeometry(
+            length_m=length, velocity_m_s=velocity, moment_arm_m=moment_arm,
+            norm_fiber_length=l_norm, norm_fiber_velocity=vm / lopt,
+            # OpenSim returns no active force at or below the minimum fibre length.
+            active_force_n=np.where(lm_raw > self.min_fiber_length_m, f0 * fal * fv * cos_proj, 0.0),
+            passive_force_n=f0 * fpe * cos_a if self.passive else np.zeros_like(lm),
+            fiber_length_m=lm, fiber_velocity_m_s=vm, cos_pennation=cos_a,
+            active_force_length_multiplier=fal, force_velocity_multiplier=fv)
+
+    # ------------------------------------------------------------------ API cross-checks
+    def api_moment_arm_m(self, q: np.ndarray, muscle: int, dof: int) -> float:
+        """OpenSim's own ``Muscle.computeMomentArm`` at pose q (for tests and docs)."""
+        self._set_pose(np.asarray(q, float))
+        coord = self._coords[int(self._dof_idx[dof])]
+        return float(self._muscles[muscle].computeMomentArm(self._state, coord))
+
+    def api_inextensible_active_force_n(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """OpenSim's ``calcInextensibleTendonActiveFiberForce(s, 1)`` per muscle at (q, q̇): what
+        OpenSim's StaticOptimization uses as each muscle's force per unit activation."""
+        s = self._state
+        self._set_pose(np.asarray(q, float))
+        for c, v, locked in zip(self._coords, qdot, self.coordinate_locked):
+            if not locked:
+                c.setSpeedValue(s, float(v))
+        self._model.realizeVelocity(s)
+        return np.array([mu.calcInextensibleTendonActiveFiberForce(s, 1.0) for mu in self._muscles])
+
+    def info(self) -> dict:
+        """Summary: coordinates, actuated dofs, muscles and parameters."""
+        return {
+            "model": self.name, "file": self.path, "opensim_version": self.opensim_version,
+            "coordinates": list(self.coordinate_names), "dofs": list(self.dofs),
+            "muscles": list(self.muscles),
+            "crosses": {mu: [d for d, c in zip(self.dofs, row) if c]
+                        for mu, row in zip(self.muscles, self.crosses)},
+            "max_isometric_force_n": dict(zip(self.muscles, self.max_isometric_force_n.tolist())),
+            "optimal_fiber_length_m": dict(zip(self.muscles, self.optimal_fiber_length_m.tolist())),
+            "tendon_slack_length_m": dict(zip(self.muscles, self.tendon_slack_length_m.tolist())),
+            "pennation_at_optimal_rad": dict(zip(self.muscles, self.pennation_at_optimal_rad.tolist())),
+            "slow_twitch_fraction": dict(zip(self.muscles, self.slow_twitch_fraction.tolist())),
+        }
+
+
+def get_opensim_model(path: str | os.PathLike, actuated: tuple[str, ...] | None = None,
+                      pennation: str = "opensim_so", passive: bool = False) -> OpenSimModel:
+    """The model at ``path``, built once per process (keyed on the resolved path, its
+    modification time and the options)."""
+    p = Path(path).resolve()
+    if not p.is_file():
+        raise FileNotFoundError(f"{path}: OpenSim model file not found")
+    return _cached(str(p), p.stat().st_mtime_ns, tuple(actuated) if actuated else None,
+                   pennation, bool(passive))
+
+
+@functools.lru_cache(maxsize=8)
+def _cached(path: str, mtime_ns: int, actuated: tuple[str, ...] | None, pennation: str,
+            passive: bool) -> OpenSimModel:
+    return OpenSimModel(path, actuated, pennation=pennation, passive=passive)
