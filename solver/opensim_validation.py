@@ -1,0 +1,365 @@
+"""Cross-check against OpenSim's own StaticOptimization, CMC and Umberger2010 probe on the same model.
+
+The shared example ``opensim_gait10dof18musc`` (opensim-models ``Pipelines/Gait10dof18musc``; its
+README gives the files, the right gait cycle 0.6183–1.8533 s and how OpenSim 4.6 produced
+``results/``) is solved by exopareto on the same model, the same frames and the same inputs as
+OpenSim's StaticOptimization (SO), and compared per muscle (docs/validation.md, "OpenSim
+cross-check"):
+
+1. Coordinates exactly as OpenSim's AnalyzeTool prepares them for SO: the IK ``.mot`` padded
+   (``Storage.pad``), low-pass filtered at 6 Hz (``Storage.lowpassIIR``), converted to rad and
+   fitted with 5th-order GCV splines (``GCVSplineSet``) whose values and first derivatives at SO's
+   frame times are q and q̇. (The OpenSim API does this; it is the preprocessing, not the solver.)
+2. Net joint moments: the example's inverse-dynamics ``.sto`` at the same times (same 60 Hz grid).
+   OpenSim SO's own forces + reserves reproduce them to < 0.001 N·m (reported below), so both
+   solvers balance the same moments.
+3. exopareto: geometry (:class:`~exopareto.solver.opensim_model.OpenSimModel`, OpenSim SO's force
+   capacity) and the per-frame QP (:func:`~exopareto.solver.static_opt.solve_frames`) with
+   OpenSim's objective: Σ a² + Σ (r/r_opt)², r_opt = 1 N·m as in the example's reserve actuators,
+   activations bounded by each muscle's min_control (0.01) and 1.
+4. Metabolic rate: exopareto's Umberger (2003)/Uchida (2016) implementation
+   (:func:`~exopareto.solver.metabolics.umberger2010_rates`) and OpenSim's
+   ``Umberger2010MuscleMetabolicsProbe`` evaluated live through the API on the *same* activations
+   and rigid-tendon muscle states (muscles switched to ``ignore_tendon_compliance`` and
+   ``ignore_activation_dynamics`` so that excitation = activation, as in static optimisation).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exopareto.datasets.opensim import read_storage
+
+from . import metabolics, muscle
+from .opensim_model import OpenSimModel, opensim_module
+from .static_opt import solve_frames
+
+#: Folder name of the shared example (under ../shared/datasets).
+EXAMPLE_NAME = "opensim_gait10dof18musc"
+#: Right heel strike to the next right heel strike (s), from the example's README.
+CYCLE_S = (0.6183, 1.8533)
+#: AnalyzeTool's low-pass cut-off for the coordinates used for results/ (Hz; README).
+COORDINATE_CUTOFF_HZ = 6.0
+#: Reserve optimal force of the example's CoordinateActuators (N·m; gait10dof_Reserve_Actuators.xml).
+EXAMPLE_RESERVE_OPTIMAL_FORCE_NM = 1.0
+#: OpenSim SO settings used for results/ (README): activation exponent, convergence, iterations.
+SO_ACTIVATION_EXPONENT = 2
+SO_CONVERGENCE = 1e-4
+SO_MAX_ITERATIONS = 100
+
+
+@dataclass(frozen=True)
+class ExampleFiles:
+    """Paths of the shared example (see its README)."""
+
+    root: Path
+    model: Path
+    reserves: Path
+    ik: Path
+    id: Path
+    grf_xml: Path
+    so_activation: Path
+    so_force: Path
+    cmc_states: Path
+
+    @classmethod
+    def from_dir(cls, root: str | Path) -> "ExampleFiles":
+        r = Path(root)
+        files = cls(
+            root=r, model=r / "model/subject01.osim",
+            reserves=r / "model/gait10dof_Reserve_Actuators.xml",
+            ik=r / "IK/subject01_walk_IK.mot", id=r / "ID/subject01_walk_ID.sto",
+            grf_xml=r / "ExperimentalData/subject01_walk_grf.xml",
+            so_activation=r / "results/opensim_so/so_StaticOptimization_activation.sto",
+            so_force=r / "results/opensim_so/so_StaticOptimization_force.sto",
+            cmc_states=r / "results/opensim_cmc/walk_subject_states.sto")
+        for name in ("model", "reserves", "ik", "id", "grf_xml", "so_activation", "so_force"):
+            p = getattr(files, name)
+            if not p.is_file():
+                raise FileNotFoundError(f"{p}: missing from the OpenSim example folder {r} (see its README)")
+        return files
+
+
+def default_example_dir() -> Path:
+    """``../shared/datasets/opensim_gait10dof18musc`` beside the repository (or $EXOPARETO_OPENSIM_DATA)."""
+    import os
+
+    env = os.environ.get("EXOPARETO_OPENSIM_DATA")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "shared" / "datasets" / EXAMPLE_NAME
+
+
+def analyze_tool_coordinates(model: OpenSimModel, ik_path: str | Path, times_s: np.ndarray,
+                             cutoff_hz: float = COORDINATE_CUTOFF_HZ) -> tuple[np.ndarray, np.ndarray]:
+    """(q, q̇) at ``times_s`` over ``model.coordinate_names`` as OpenSim's AnalyzeTool makes them:
+    pad, IIR low-pass at ``cutoff_hz``, degrees → rad, 5th-order GCV splines (value, derivative)."""
+    osim = opensim_module()
+    sto = osim.Storage(str(ik_path))
+    sto.pad(sto.getSize() // 2)
+    if cutoff_hz and cutoff_hz > 0:
+        sto.lowpassIIR(float(cutoff_hz))
+    if sto.isInDegrees():
+        model._model.getSimbodyEngine().convertDegreesToRadians(sto)
+    splines = osim.GCVSplineSet(5, sto)
+    names = model.coordinate_names
+    missing = [c for c in names if splines.getIndex(c) < 0]
+    q = np.tile(model.coordinate_default, (len(times_s), 1))
+    qd = np.zeros_like(q)
+    deriv = osim.StdVectorInt([0])
+    for j, c in enumerate(names):
+        if c in missing:
+            continue
+        f = splines.get(c)
+        for i, t in enumerate(times_s):
+            x = osim.Vector(1, float(t))
+            q[i, j] = f.calcValue(x)
+            qd[i, j] = f.calcDerivative(deriv, x)
+    return q, qd
+
+
+def run_opensim_so(files: ExampleFiles, out_dir: str | Path, start_s: float = CYCLE_S[0],
+                   end_s: float = CYCLE_S[1]) -> dict:
+    """Run OpenSim's StaticOptimization (AnalyzeTool) live with the README's settings.
+
+    Returns ``{"activation": Storage, "force": Storage, "time_s": wall s, "cpu_s": CPU s}``.
+    """
+    osim = opensim_module()
+    out = Path(out_dir)
+    t0, c0 = time.perf_counter(), time.process_time()
+    model = osim.Model(str(files.model))
+    reserves = osim.ForceSet(str(files.reserves))
+    for i in range(reserves.getSize()):
+        model.updForceSet().cloneAndAppend(reserves.get(i))
+    tool = osim.AnalyzeTool(model)
+    tool.setName("so")
+    tool.setCoordinatesFileName(str(files.ik))
+    tool.setLowpassCutoffFrequency(COORDINATE_CUTOFF_HZ)
+    tool.setExternalLoadsFileName(str(files.grf_xml))
+    tool.setInitialTime(start_s)
+    tool.setFinalTime(end_s)
+    tool.setResultsDir(str(out))
+    so = osim.StaticOptimization()
+    so.setActivationExponent(SO_ACTIVATION_EXPONENT)
+    so.setUseMusclePhysiology(True)
+    so.setConvergenceCriterion(SO_CONVERGENCE)
+    so.setMaxIterations(SO_MAX_ITERATIONS)
+    so.setStartTime(start_s)
+    so.setEndTime(end_s)
+    tool.getAnalysisSet().cloneAndAppend(so)
+    model.addAnalysis(so)
+    model.initSystem()
+    tool.setLoadModelAndInput(True)
+    tool.run()
+    elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"activation": read_storage(out / "so_StaticOptimization_activation.sto"),
+            "force": read_storage(out / "so_StaticOptimization_force.sto"),
+            "time_s": elapsed, "cpu_s": cpu}
+
+
+def exopareto_rates_w(model: OpenSimModel, geo, activation: np.ndarray,
+                      specific_tension_pa: float = muscle.SPECIFIC_TENSION_PA) -> np.ndarray:
+    """exopareto's Umberger/Uchida rates (W, (n, m)) for static-optimisation activations on an
+    OpenSim model's rigid-tendon states (excitation = activation; probe-default muscle mass)."""
+    a = np.asarray(activation, float)
+    f0 = model.max_isometric_force_n
+    vmax = np.unique(model.max_contraction_velocity_l0_s)
+    if vmax.size != 1:
+        raise ValueError("muscles with different max contraction velocities are not supported")
+    active = a * f0 * geo.active_force_length_multiplier * geo.force_velocity_multiplier
+    passive = f0 * np.asarray(
+        [[c.calcValue(float(v)) for c, v in zip(model._fpe, row)] for row in geo.norm_fiber_length])
+    rates = metabolics.umberger2010_rates(
+        excitation=a, activation=a, norm_fiber_length=geo.norm_fiber_length,
+        fiber_velocity_m_s=geo.fiber_velocity_m_s, active_fiber_force_n=active,
+        fiber_force_n=active + passive, max_isometric_force_n=f0,
+        optimal_fiber_length_m=model.optimal_fiber_length_m,
+        muscle_mass_kg=muscle.muscle_mass_kg(f0, model.optimal_fiber_length_m,
+                                             specific_tension_pa=specific_tension_pa),
+        slow_twitch_fraction=model.slow_twitch_fraction,
+        active_force_length_multiplier=geo.active_force_length_multiplier,
+        max_contraction_velocity_l0_s=float(vmax[0]))
+    return np.asarray(rates.total_w, float)
+
+
+def opensim_probe_rates_w(model: OpenSimModel, q: np.ndarray, qd: np.ndarray,
+                          activation: np.ndarray) -> np.ndarray:
+    """OpenSim's ``Umberger2010MuscleMetabolicsProbe`` (4.x defaults, basal off) per muscle (W,
+    (n, m)) on the given activations, evaluated live on a copy of the model whose muscles ignore
+    tendon compliance and activation dynamics (excitation = activation = the control set here)."""
+    osim = opensim_module()
+    m = osim.Model(model.path)
+    mset = m.updMuscles()
+    for i in range(mset.getSize()):
+        mu = osim.Millard2012EquilibriumMuscle.safeDownCast(mset.get(i))
+        mu.set_ignore_tendon_compliance(True)
+        mu.set_ignore_activation_dynamics(True)
+    probe = osim.Umberger2010MuscleMetabolicsProbe(True, True, False, True)
+    probe.setName("umberger2010")
+    probe.set_report_total_metabolics_only(False)
+    for name, ratio in zip(model.muscles, model.slow_twitch_fraction):
+        probe.addMuscle(name, float(ratio))
+    m.addProbe(probe)
+    s = m.initSystem()
+    cs = m.getCoordinateSet()
+    coords = [cs.get(c) for c in model.coordinate_names]
+    mus = [m.getMuscles().get(name) for name in model.muscles]
+    arr = probe.getProbeOutputLabels()
+    labels = [arr.get(i) for i in range(arr.getSize())]
+    col = [labels.index(f"umberger2010_{name}") for name in model.muscles]
+    out = np.empty((q.shape[0], len(mus)))
+    for f in range(q.shape[0]):
+        for c, v, v_dot, locked in zip(coords, q[f], qd[f], model.coordinate_locked):
+            if not locked:
+                c.setValue(s, float(v), False)
+                c.setSpeedValue(s, float(v_dot))
+        m.realizeVelocity(s)
+        controls = m.updControls(s)
+        for i, mu in enumerate(mus):
+            mu.setControls(osim.Vector(1, float(activation[f, i])), controls)
+        m.setControls(s, controls)
+        m.realizeDynamics(s)
+        values = probe.getProbeOutputs(s)
+        out[f] = [values.get(k) for k in col]
+    return out
+
+
+def _stats(ours: np.ndarray, ref: np.ndarray) -> dict:
+    d = ours - ref
+    with np.errstate(invalid="ignore"):
+        r = float(np.corrcoef(ours, ref)[0, 1]) if np.std(ours) > 0 and np.std(ref) > 0 else float("nan")
+    return {"rms": float(np.sqrt(np.mean(d * d))), "max_abs": float(np.abs(d).max()), "r": r}
+
+
+def _cycle_mean(t: np.ndarray, y: np.ndarray) -> float:
+    """Time average over [t0, t_end] by the trapezoidal rule (frames include both ends)."""
+    return float(np.trapezoid(y, t) / (t[-1] - t[0]))
+
+
+def crosscheck(data_dir: str | Path | None = None, *, live: bool = True, cmc: bool = True) -> dict:
+    """Run the cross-check of docs/validation.md on the shared example.
+
+    Returns the public summary (keys ``muscles``, ``joint_moment_rms_nm``,
+    ``metabolic_w_per_kg``, ``time_s``, exactly as printed by ``solver validate opensim --json``)
+    and, under ``details``, forces, CMC, reserves and the inputs' provenance.
+    ``live``: run OpenSim SO through the API (else compare with the shared ``results/``).
+    """
+    files = ExampleFiles.from_dir(data_dir or default_example_dir())
+    opensim_module()                                   # import cost outside the timings
+    shared_act = read_storage(files.so_activation)
+    shared_force = read_storage(files.so_force)
+    so_info: dict = {"source": "shared results/ (OpenSim 4.6)", "time_s": None}
+    act_sto, force_sto = shared_act, shared_force
+    if live:
+        with tempfile.TemporaryDirectory(prefix="exopareto_so_") as tmp:
+            run = run_opensim_so(files, tmp)
+        act_sto, force_sto = run["activation"], run["force"]
+        so_info = {"source": "live OpenSim AnalyzeTool StaticOptimization", "time_s": run["time_s"],
+                   "cpu_s": run["cpu_s"]}
+    t = act_sto.time
+
+    # ---- exopareto, end to end on the same frames (model, coordinates, geometry, QP)
+    t0 = time.perf_counter()
+    model = OpenSimModel(files.model)
+    q, qd = analyze_tool_coordinates(model, files.ik, t)
+    moments_sto = read_storage(files.id)
+    M = np.stack([np.interp(t, moments_sto.time, moments_sto.column(f"{d}_moment")) for d in model.dofs], axis=1)
+    t1 = time.perf_counter()
+    geo = model.geometry(q, qd)
+    t2 = time.perf_counter()
+    sol = solve_frames(geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M,
+                       reserve_optimal_force_nm=EXAMPLE_RESERVE_OPTIMAL_FORCE_NM,
+                       min_activation=model.min_control)
+    t3 = time.perf_counter()
+    act = sol.activation
+    force = act * geo.active_force_n + geo.passive_force_n
+
+    ref_act = np.stack([act_sto.column(n) for n in model.muscles], axis=1)
+    ref_force = np.stack([force_sto.column(n) for n in model.muscles], axis=1)
+    muscles = {n: _stats(act[:, i], ref_act[:, i]) for i, n in enumerate(model.muscles)}
+    forces = {n: _stats(force[:, i], ref_force[:, i]) for i, n in enumerate(model.muscles)}
+
+    # Net joint moments: ours (muscles + reserves) vs OpenSim SO's (its forces + reserves, through
+    # the same moment arms); also each against the inverse dynamics the two balance.
+    ours_net = np.einsum("nm,nmk->nk", force, geo.moment_arm_m) + sol.reserve_nm
+    so_res = np.stack([force_sto.column(f"{d}_reserve") for d in model.dofs], axis=1)
+    so_net = np.einsum("nm,nmk->nk", ref_force, geo.moment_arm_m) + so_res
+    joint_rms = {d: float(np.sqrt(np.mean((ours_net[:, j] - so_net[:, j]) ** 2)))
+                 for j, d in enumerate(model.dofs)}
+
+    mass = float(model._model.getTotalMass(model._state))
+    ours_w = exopareto_rates_w(model, geo, act)
+    t_probe = time.perf_counter()
+    probe_w = opensim_probe_rates_w(model, q, qd, act)
+    probe_s = time.perf_counter() - t_probe
+    basal = metabolics.BASAL_COEFFICIENT_W_PER_KG
+    ours_gross = basal + _cycle_mean(t, ours_w.sum(axis=1)) / mass
+    probe_gross = basal + _cycle_mean(t, probe_w.sum(axis=1)) / mass
+    per_muscle_met = {n: {"exopareto_w": _cycle_mean(t, ours_w[:, i]),
+                          "opensim_w": _cycle_mean(t, probe_w[:, i])}
+                      for i, n in enumerate(model.muscles)}
+
+    details: dict = {
+        "frames": int(t.size), "time_range_s": [float(t[0]), float(t[-1])],
+        "body_mass_kg": mass, "opensim_so": so_info, "dofs": list(model.dofs),
+        "forces_n": forces,
+        "reserve_peak_nm": {"exopareto": {d: float(np.abs(sol.reserve_nm[:, j]).max()) for j, d in enumerate(model.dofs)},
+                            "opensim_so": {d: float(np.abs(so_res[:, j]).max()) for j, d in enumerate(model.dofs)}},
+        "so_vs_inverse_dynamics_rms_nm": {d: float(np.sqrt(np.mean((so_net[:, j] - M[:, j]) ** 2)))
+                                         for j, d in enumerate(model.dofs)},
+        "exopareto_vs_inverse_dynamics_rms_nm": {d: float(np.sqrt(np.mean((ours_net[:, j] - M[:, j]) ** 2)))
+                                                for j, d in enumerate(model.dofs)},
+        "metabolic_muscles_w_per_kg": {"exopareto": ours_gross - basal, "opensim": probe_gross - basal},
+        "metabolic_per_muscle_w": per_muscle_met,
+        "probe_time_s": probe_s,
+        "qp_converged_frames": int(sol.converged.sum()),
+        "timing_split_s": {"model_and_coordinates": t1 - t0, "geometry": t2 - t1, "solve": t3 - t2},
+    }
+    if live:
+        d_shared = np.stack([shared_act.column(n) for n in model.muscles], axis=1) - ref_act
+        details["live_vs_shared_so_max_abs"] = float(np.abs(d_shared).max()) if d_shared.shape == ref_act.shape else None
+    if cmc and files.cmc_states.is_file():
+        details["cmc_activation"] = _vs_cmc(files.cmc_states, model.muscles, t, act, ref_act)
+
+    return {
+        "muscles": muscles,
+        "joint_moment_rms_nm": joint_rms,
+        "metabolic_w_per_kg": {"exopareto": ours_gross, "opensim": probe_gross},
+        "time_s": {"exopareto": t3 - t0, "exopareto_solve": t3 - t2,
+                   "opensim_so": so_info["time_s"] if so_info["time_s"] is not None else None},
+        "details": details,
+    }
+
+
+def _vs_cmc(states_path: Path, names, t: np.ndarray, act: np.ndarray, so_act: np.ndarray) -> dict:
+    """Activations vs CMC's (states ``/forceset/<muscle>/activation``, interpolated at SO's
+    frames inside CMC's time range): exopareto vs CMC and OpenSim SO vs CMC, per muscle."""
+    labels, data = _read_cmc_states(states_path)
+    time_s = data[:, 0]
+    inside = (t >= time_s[0]) & (t <= time_s[-1])
+    out = {}
+    for i, n in enumerate(names):
+        label = next((lb for lb in (f"/forceset/{n}/activation", f"{n}.activation") if lb in labels), None)
+        if label is None:
+            continue
+        cmc = np.interp(t[inside], time_s, data[:, labels.index(label)])
+        out[n] = {"exopareto": _stats(act[inside, i], cmc), "opensim_so": _stats(so_act[inside, i], cmc)}
+    return out
+
+
+def _read_cmc_states(path: Path) -> tuple[list[str], np.ndarray]:
+    """CMC's ``_states.sto`` as written by OpenSim 4.6 for the example: an empty first table
+    (header, a ``time`` label and a stray line) precedes the real one, so the generic reader
+    rejects it. Reads the last ``time``-labelled header line with more than one column and the
+    numeric rows after it."""
+    lines = Path(path).read_text(encoding="utf-8").splitlines()
+    start = max(i for i, ln in enumerate(lines) if ln.startswith("time") and len(ln.split()) > 1)
+    labels = lines[start].split("\t") if "\t" in lines[start] else lines[start].split()
+    rows = [np.array(ln.split(), dtype=float) for ln in lines[start + 1:] if ln.strip()]
+    data = np.vstack([r for r in rows if r.size == len(labels)])
+    return [lb.strip() for lb in labels], data
