@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import build, data, db, model, reference, report, run
+from . import build, data, db, model, reference, report, run, validate
 
 #: One module per command group; each exposes ``register(subparsers)``.
 COMMAND_MODULES = (
@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     db,         # solver db info
     reference,  # solver import-reference
     report,     # solver report
+    validate,   # solver validate opensim
 )
 
 DESCRIPTION = """\

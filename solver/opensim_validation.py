@@ -241,13 +241,16 @@ def _cycle_mean(t: np.ndarray, y: np.ndarray) -> float:
     return float(np.trapezoid(y, t) / (t[-1] - t[0]))
 
 
-def crosscheck(data_dir: str | Path | None = None, *, live: bool = True, cmc: bool = True) -> dict:
+def crosscheck(data_dir: str | Path | None = None, *, live: bool = True, cmc: bool = True,
+               repeats: int = 1) -> dict:
     """Run the cross-check of docs/validation.md on the shared example.
 
     Returns the public summary (keys ``muscles``, ``joint_moment_rms_nm``,
     ``metabolic_w_per_kg``, ``time_s``, exactly as printed by ``solver validate opensim --json``)
     and, under ``details``, forces, CMC, reserves and the inputs' provenance.
     ``live``: run OpenSim SO through the API (else compare with the shared ``results/``).
+    ``repeats``: exopareto's end-to-end run is repeated (fresh model, no cache) and the fastest
+    time reported, to reduce noise from other processes on a shared machine; results are the same.
     """
     files = ExampleFiles.from_dir(data_dir or default_example_dir())
     opensim_module()                                   # import cost outside the timings
@@ -264,18 +267,24 @@ def crosscheck(data_dir: str | Path | None = None, *, live: bool = True, cmc: bo
     t = act_sto.time
 
     # ---- exopareto, end to end on the same frames (model, coordinates, geometry, QP)
-    t0 = time.perf_counter()
-    model = OpenSimModel(files.model)
-    q, qd = analyze_tool_coordinates(model, files.ik, t)
-    moments_sto = read_storage(files.id)
-    M = np.stack([np.interp(t, moments_sto.time, moments_sto.column(f"{d}_moment")) for d in model.dofs], axis=1)
-    t1 = time.perf_counter()
-    geo = model.geometry(q, qd)
-    t2 = time.perf_counter()
-    sol = solve_frames(geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M,
-                       reserve_optimal_force_nm=EXAMPLE_RESERVE_OPTIMAL_FORCE_NM,
-                       min_activation=model.min_control)
-    t3 = time.perf_counter()
+    best = None
+    for _ in range(max(1, int(repeats))):
+        t0 = time.perf_counter()
+        model = OpenSimModel(files.model)
+        q, qd = analyze_tool_coordinates(model, files.ik, t)
+        moments_sto = read_storage(files.id)
+        M = np.stack([np.interp(t, moments_sto.time, moments_sto.column(f"{d}_moment"))
+                      for d in model.dofs], axis=1)
+        t1 = time.perf_counter()
+        geo = model.geometry(q, qd)
+        t2 = time.perf_counter()
+        sol = solve_frames(geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M,
+                           reserve_optimal_force_nm=EXAMPLE_RESERVE_OPTIMAL_FORCE_NM,
+                           min_activation=model.min_control)
+        t3 = time.perf_counter()
+        if best is None or t3 - t0 < best[3] - best[0]:
+            best = (t0, t1, t2, t3)
+    t0, t1, t2, t3 = best
     act = sol.activation
     force = act * geo.active_force_n + geo.passive_force_n
 

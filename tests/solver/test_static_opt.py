@@ -94,3 +94,30 @@ def test_negative_bound_refused():
     R, fa, fp, M = _problem(n=5)
     with pytest.raises(ValueError, match="limit"):
         solve_frames(R, fa, fp, M, np.eye(2), np.array([-0.1, 0.1]))
+
+
+@pytest.mark.parametrize("device", [False, True])
+def test_six_coordinates_match_independent_solver(device):
+    """SYNTHETIC: an OpenSim-sized problem (18 muscles, 6 coordinates: hips, knees, ankles of two
+    legs) with per-coordinate reserve optimal forces and per-muscle activation bounds, against
+    scipy's BVLS on the reserve-eliminated problem."""
+    rng = np.random.default_rng(3)
+    n, m, nj = 80, 18, 6
+    R = rng.normal(0, 0.04, (n, m, nj))
+    fa = rng.uniform(300, 4000, (n, m))
+    fp = rng.uniform(0, 30, (n, m))
+    M = rng.normal(0, 50, (n, nj))
+    amin = np.full(m, 0.01)
+    amap = cb = None
+    if device:   # a hip-knee device on the right leg only: 2 actuators × 6 coordinates
+        amap = np.zeros((2, nj))
+        amap[0, 0] = 1.0
+        amap[1, 0], amap[1, 1] = 1.0, -1.0
+        cb = np.array([0.03, 0.05])
+    sol = solve_frames(R, fa, fp, M, amap, cb, reserve_optimal_force_nm=1.0, min_activation=amin)
+    assert sol.converged.all()
+    assert sol.reserve_nm.shape == (n, nj) and sol.multipliers.shape == (n, nj)
+    for i in range(0, n, 9):
+        ref = _reference(R, fa, fp, M, amap, cb, i)
+        x = np.concatenate([sol.activation[i], sol.control[i]])
+        np.testing.assert_allclose(x, ref.x, atol=2e-6)

@@ -1,0 +1,58 @@
+"""`solver validate opensim`: the cross-check against OpenSim's own results (docs/validation.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+#: Keys printed by ``--json`` (the public contract of issue 13); ``--details`` adds ``details``.
+PUBLIC_KEYS = ("muscles", "joint_moment_rms_nm", "metabolic_w_per_kg", "time_s")
+
+
+def cmd_validate_opensim(args) -> int:
+    from exopareto.solver.opensim_validation import crosscheck, default_example_dir
+
+    res = crosscheck(args.data or default_example_dir(), live=not args.shared, repeats=args.repeats)
+    out = {k: res[k] for k in PUBLIC_KEYS}
+    if args.details:
+        out["details"] = res["details"]
+    if args.json:
+        print(json.dumps(out, indent=2, default=lambda v: None if isinstance(v, float) and math.isnan(v) else v))
+        return 0
+    print(f"{'muscle':14s} {'RMS':>8s} {'max|Δ|':>8s} {'r':>8s}   (activation, exopareto − OpenSim SO)")
+    for name, s in out["muscles"].items():
+        print(f"{name:14s} {s['rms']:8.4f} {s['max_abs']:8.4f} {s['r']:8.4f}")
+    print("net joint moment RMS difference (N·m): "
+          + ", ".join(f"{k} {v:.2g}" for k, v in out["joint_moment_rms_nm"].items()))
+    m = out["metabolic_w_per_kg"]
+    print(f"metabolic rate (W/kg, basal 1.2 + 18 muscles): exopareto {m['exopareto']:.4f}, "
+          f"OpenSim Umberger2010 probe {m['opensim']:.4f} ({100 * (m['exopareto'] / m['opensim'] - 1):+.2g} %)")
+    t = out["time_s"]
+    so = t["opensim_so"]
+    ratio = f" → {so / t['exopareto']:.1f}× end to end, {so / t['exopareto_solve']:.0f}× solve" if so else ""
+    print(f"time (s): exopareto {t['exopareto']:.3f} (solve {t['exopareto_solve']:.4f}), "
+          f"OpenSim SO {so if so is None else round(so, 3)}{ratio}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("validate", help="cross-checks against other tools' results")
+    vsub = p.add_subparsers(dest="validate_command", metavar="VALIDATE_COMMAND")
+    p.set_defaults(func=lambda args: (p.print_help(), 1)[1])
+    o = vsub.add_parser(
+        "opensim", help="exopareto vs OpenSim StaticOptimization / Umberger2010 probe on the shared example",
+        description="Solve OpenSim's Gait10dof18musc example (../shared/datasets/opensim_gait10dof18musc) "
+                    "with exopareto on the same model and frames, run OpenSim's StaticOptimization and "
+                    "Umberger2010 probe live through the API, and compare per muscle. Needs the extra "
+                    "[opensim]. Units: activations 0–1, moments N·m, metabolic rate W/kg (gross), time s.",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    o.add_argument("--data", type=Path, help="example folder (default ../shared/datasets/opensim_gait10dof18musc "
+                                             "or $EXOPARETO_OPENSIM_DATA)")
+    o.add_argument("--json", action="store_true", help="print JSON with the keys " + ", ".join(PUBLIC_KEYS))
+    o.add_argument("--details", action="store_true", help="add forces, CMC, reserves, per-muscle metabolics")
+    o.add_argument("--shared", action="store_true",
+                   help="compare with the shared results/ instead of running OpenSim SO live (no OpenSim timing)")
+    o.add_argument("--repeats", type=int, default=1, help="repeat exopareto's run, report the fastest (default 1)")
+    o.set_defaults(func=cmd_validate_opensim)

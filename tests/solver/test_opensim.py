@@ -1,0 +1,231 @@
+"""OpenSim models and the cross-check against OpenSim's own results (docs/validation.md).
+
+Real data: the shared example ../shared/datasets/opensim_gait10dof18musc (OpenSim's
+Gait10dof18musc, subject01). Needs the optional extra [opensim] (installed in CI); the tests skip
+with a clear reason without it or without the example folder.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from exopareto.solver.opensim_validation import default_example_dir
+
+EXAMPLE = default_example_dir()
+
+
+def _need_opensim():
+    pytest.importorskip("opensim", reason="optional extra [opensim] not installed")
+    if not (EXAMPLE / "model" / "subject01.osim").is_file():
+        pytest.skip(f"OpenSim example not found under {EXAMPLE}")
+
+
+def test_import_does_not_need_opensim():
+    code = ("import sys, exopareto.solver.opensim_model, exopareto.solver.opensim_validation, "
+            "exopareto.cli; assert 'opensim' not in sys.modules, 'opensim imported eagerly'")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_missing_extra_names_it(monkeypatch):
+    import builtins
+
+    from exopareto.solver import opensim_model
+
+    real_import = builtins.__import__
+
+    def fake(name, *a, **k):
+        if name == "opensim":
+            raise ImportError("No module named 'opensim'")
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", fake)
+    monkeypatch.delitem(sys.modules, "opensim", raising=False)
+    with pytest.raises(opensim_model.OpenSimMissingError, match=r"exopareto\[opensim\]"):
+        opensim_model.opensim_module()
+
+
+@pytest.fixture(scope="module")
+def model():
+    _need_opensim()
+    from exopareto.solver.opensim_model import OpenSimModel
+
+    return OpenSimModel(EXAMPLE / "model" / "subject01.osim")
+
+
+@pytest.fixture(scope="module")
+def frames(model):
+    """Real data: AnalyzeTool-identical coordinates at 15 frames of the gait cycle."""
+    from exopareto.solver.opensim_validation import analyze_tool_coordinates
+
+    t = np.linspace(0.62, 1.85, 15)
+    return analyze_tool_coordinates(model, EXAMPLE / "IK" / "subject01_walk_IK.mot", t)
+
+
+def test_model_coordinates_and_muscles(model):
+    assert model.dofs == ("hip_flexion_r", "knee_angle_r", "ankle_angle_r",
+                          "hip_flexion_l", "knee_angle_l", "ankle_angle_l")
+    assert len(model.muscles) == 18
+    crosses = {n: {d for d, c in zip(model.dofs, row) if c} for n, row in zip(model.muscles, model.crosses)}
+    assert crosses["gastroc_r"] == {"knee_angle_r", "ankle_angle_r"}
+    assert crosses["hamstrings_l"] == {"hip_flexion_l", "knee_angle_l"}
+    assert crosses["soleus_r"] == {"ankle_angle_r"}
+    i = model.muscles.index("vasti_r")
+    assert model.max_isometric_force_n[i] > 1000 and 0.05 < model.optimal_fiber_length_m[i] < 0.15
+    assert np.all(model.tendon_slack_length_m > 0) and np.all(model.pennation_at_optimal_rad >= 0)
+
+
+def test_moment_arms_equal_opensim_compute_moment_arm(model, frames):
+    q, qd = frames
+    geo = model.geometry(q, qd)
+    worst = 0.0
+    for f in (0, 7, 14):
+        for i in range(len(model.muscles)):
+            for j in range(len(model.dofs)):
+                worst = max(worst, abs(model.api_moment_arm_m(q[f], i, j) - geo.moment_arm_m[f, i, j]))
+    assert worst < 1e-7   # m; measured 1e-10
+
+
+def test_moment_arm_signs(model, frames):
+    q, qd = frames
+    r = model.geometry(q, qd).moment_arm_m
+    idx = {n: i for i, n in enumerate(model.muscles)}
+    dof = {d: j for j, d in enumerate(model.dofs)}
+    # hip_flexion positive in flexion; knee_angle positive in EXTENSION in gait10dof;
+    # ankle_angle positive in dorsiflexion.
+    assert np.all(r[:, idx["iliopsoas_r"], dof["hip_flexion_r"]] > 0.02)
+    assert np.all(r[:, idx["glut_max_r"], dof["hip_flexion_r"]] < -0.02)
+    assert np.all(r[:, idx["vasti_r"], dof["knee_angle_r"]] > 0.02)
+    assert np.all(r[:, idx["bifemsh_r"], dof["knee_angle_r"]] < -0.01)
+    assert np.all(r[:, idx["soleus_r"], dof["ankle_angle_r"]] < -0.03)
+    assert np.all(r[:, idx["tib_ant_r"], dof["ankle_angle_r"]] > 0.03)
+
+
+def test_velocity_is_moment_arm_times_speed_and_matches_opensim(model, frames):
+    q, qd = frames
+    geo = model.geometry(q, qd)
+    # v_MT = Σ dL/dq q̇ = −Σ r q̇; OpenSim's own lengthening speed at the same state:
+    s = model._state
+    model.api_inextensible_active_force_n(q[5], qd[5])          # sets q, q̇ and realizes velocity
+    api_v = np.array([mu.getLengtheningSpeed(s) for mu in model._muscles])
+    np.testing.assert_allclose(geo.velocity_m_s[5], api_v, atol=1e-8)
+
+
+def test_active_capacity_equals_opensim_static_optimization(model, frames):
+    """What OpenSim SO uses as force per unit activation (calcInextensibleTendonActiveFiberForce)."""
+    q, qd = frames
+    geo = model.geometry(q, qd)
+    for f in (0, 4, 9, 13):
+        api = model.api_inextensible_active_force_n(q[f], qd[f])
+        np.testing.assert_allclose(geo.active_force_n[f], api, rtol=1e-7, atol=1e-3)  # N
+    assert np.all(geo.passive_force_n == 0)   # OpenSim SO applies no passive fibre force
+
+
+def test_geometry_is_cached_per_trial(model, frames):
+    q, qd = frames
+    assert model.geometry(q, qd) is model.geometry(q.copy(), qd.copy())
+
+
+def test_physical_pennation_gives_less_force(frames):
+    _need_opensim()
+    from exopareto.solver.opensim_model import OpenSimModel
+
+    q, qd = frames
+    so = OpenSimModel(EXAMPLE / "model" / "subject01.osim")
+    phys = OpenSimModel(EXAMPLE / "model" / "subject01.osim", pennation="physical", passive=True)
+    a, b = so.geometry(q, qd), phys.geometry(q, qd)
+    assert np.all(b.active_force_n <= a.active_force_n + 1e-9)
+    i = so.muscles.index("soleus_r")                 # α0 = 25°: a few % less
+    assert 0.8 < (b.active_force_n[:, i] / a.active_force_n[:, i]).min() < 0.99
+    assert np.all(b.passive_force_n >= 0) and b.passive_force_n.max() > 0
+
+
+def test_bad_coordinates_are_named(model):
+    from exopareto.datasets.errors import DataError
+
+    q = np.zeros((3, len(model.coordinate_names)))
+    q[1, 4] = np.nan
+    with pytest.raises(DataError, match="knee_angle_r"):
+        model.geometry(q)
+
+
+# ---------------------------------------------------------------- the cross-check (issue 13)
+@pytest.fixture(scope="module")
+def crosscheck():
+    """Real data: exopareto vs OpenSim 4.6 SO run live, the Umberger2010 probe live, CMC."""
+    _need_opensim()
+    from exopareto.solver.opensim_validation import crosscheck as run
+
+    return run(EXAMPLE, live=True, repeats=3)
+
+
+def test_activations_within_0_02_rms_of_opensim_so(crosscheck):
+    muscles = crosscheck["muscles"]
+    assert len(muscles) == 18
+    for name, s in muscles.items():
+        assert s["rms"] < 0.02, name                 # target of issue 13
+        assert s["rms"] < 0.002, name                # achieved (worst 0.0010, bifemsh_r)
+        assert s["max_abs"] < 0.01, name             # achieved (worst 0.0047)
+        assert s["r"] > 0.999, name
+
+
+def test_forces_match_opensim_so(crosscheck):
+    for name, s in crosscheck["details"]["forces_n"].items():
+        assert s["rms"] < 5.0, name                   # N
+        assert s["r"] > 0.999, name
+
+
+def test_live_so_equals_shared_results(crosscheck):
+    assert crosscheck["details"]["live_vs_shared_so_max_abs"] < 1e-6
+
+
+def test_net_joint_moments_reproduced(crosscheck):
+    d = crosscheck["details"]
+    for dof, v in crosscheck["joint_moment_rms_nm"].items():
+        assert v < 0.01, dof                                           # ours vs OpenSim SO
+        assert d["so_vs_inverse_dynamics_rms_nm"][dof] < 0.01, dof      # SO balances the ID moments
+        assert d["exopareto_vs_inverse_dynamics_rms_nm"][dof] < 1e-6, dof
+        assert d["reserve_peak_nm"]["exopareto"][dof] < 0.05, dof
+
+
+def test_metabolic_rate_within_3pct_of_opensim_probe(crosscheck):
+    m = crosscheck["metabolic_w_per_kg"]
+    assert abs(m["exopareto"] / m["opensim"] - 1) < 0.03               # target (gross)
+    mm = crosscheck["details"]["metabolic_muscles_w_per_kg"]
+    assert abs(mm["exopareto"] / mm["opensim"] - 1) < 1e-6             # achieved: same model
+    assert 3.0 < mm["opensim"] < 6.0                                   # W/kg, 18 muscles walking
+    for name, v in crosscheck["details"]["metabolic_per_muscle_w"].items():
+        assert v["exopareto_w"] == pytest.approx(v["opensim_w"], rel=1e-6), name
+
+
+def test_cmc_activations_compared(crosscheck):
+    cmc = crosscheck["details"]["cmc_activation"]
+    assert len(cmc) == 18
+    for name, v in cmc.items():
+        # CMC (activation dynamics, compliant tendons, RRA kinematics) differs from SO by up to
+        # ~0.18 RMS; ours must differ from CMC like OpenSim SO does.
+        assert abs(v["exopareto"]["rms"] - v["opensim_so"]["rms"]) < 0.005, name
+
+
+def test_speed_targets(crosscheck):
+    t = crosscheck["time_s"]
+    assert t["opensim_so"] / t["exopareto"] > 5        # end to end incl. geometry (measured 7–9×)
+    assert t["opensim_so"] / t["exopareto_solve"] > 100  # solve alone (measured 250–280×)
+
+
+def test_cli_validate_json_keys(capsys, monkeypatch, crosscheck):
+    import json
+
+    from exopareto import cli
+    from exopareto.solver import opensim_validation
+
+    monkeypatch.setattr(opensim_validation, "crosscheck", lambda *a, **k: crosscheck)
+    assert cli.main(["validate", "opensim", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert list(out) == ["muscles", "joint_moment_rms_nm", "metabolic_w_per_kg", "time_s"]
+    assert set(out["muscles"]["soleus_r"]) == {"rms", "max_abs", "r"}
+    assert set(out["metabolic_w_per_kg"]) == {"exopareto", "opensim"}
+    assert set(out["time_s"]) == {"exopareto", "exopareto_solve", "opensim_so"}
