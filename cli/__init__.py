@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import build, data, db, model, reference, report, run, validate
+from . import build, data, db, model, reference, report, reproduce, run, validate
 
 #: One module per command group; each exposes ``register(subparsers)``.
 COMMAND_MODULES = (
@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     reference,  # solver import-reference
     report,     # solver report
     validate,   # solver validate opensim
+    reproduce,  # solver reproduce
 )
 
 DESCRIPTION = """\

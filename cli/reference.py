@@ -27,8 +27,8 @@ def _cmd_import(args: argparse.Namespace) -> int:
           f"NULL values): {', '.join(s['not_run'])}")
     print("empty cells per column (not in the source): "
           + ", ".join(f"{k} {v}" for k, v in s["null_cells"].items()))
-    print("note: the noload unassisted table of the source appears to come from a different run than "
-          "the noload assisted tables (reference/README.md); noload reductions are larger than published.")
+    print("note: noload unassisted rates are the authors' commit-2724da8 version (mean 6.59 W/kg), the one "
+          "the published noload figures come from (reference/README.md).")
     return 0
 
 

@@ -54,10 +54,10 @@ TORQUE_LIMITED_LABELS = tuple(h + k for h in HIP_LETTERS for k in KNEE_LETTERS)
 EXPECTED_ROWS = 2226
 
 KNOWN_NOLOAD_INCONSISTENCY = (
-    "Known inconsistency in the source (reference/README.md): the noload unassisted table appears "
-    "to come from a different run than the noload assisted tables, so noload reductions computed "
-    "from them are larger than the study's published ones; loaded reductions match the published "
-    "figures. Imported as is, not adjusted.")
+    "Versions (reference/README.md): the noload unassisted rates come from the authors' repository "
+    "commit 2724da8 (mean 6.59 W/kg), the version the published noload figures were computed from; "
+    "the repository's newest noload unassisted table (mean 7.19 W/kg) is from a different run than "
+    "the noload assisted tables. Loaded tables are the newest versions. Imported as is, not adjusted.")
 
 #: Columns of the store's ``simulations`` table that the reference grid does not have.
 _NULL_SIM_COLUMNS = {

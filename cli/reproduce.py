@@ -1,0 +1,135 @@
+"""`solver reproduce`: the reference study's own post-processing from a store (docs/calculator.md).
+
+Thin: reads the grid of one source and calls :func:`exopareto.calculator.study.reproduce`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+
+SOURCES = ("reference", "exopareto")
+
+
+def _parse_set(params, items: list[str]):
+    """Apply ``NAME=VALUE`` overrides (scalar fields of StudyParameters) — ValueError naming NAME."""
+    fields = {f.name: f for f in dataclasses.fields(params)}
+    changes = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or name not in fields or name in ("placements", "maf_beta_w_per_kg",
+                                                         "maf_gamma_w_per_kg_m2", "designs", "preset"):
+            editable = sorted(n for n in fields if n not in ("placements", "maf_beta_w_per_kg",
+                                                             "maf_gamma_w_per_kg_m2", "designs", "preset"))
+            raise ValueError(f"--set {item!r}: expected NAME=VALUE with NAME one of {', '.join(editable)}")
+        current = getattr(params, name)
+        text = text.strip()
+        if isinstance(current, bool):
+            if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError(f"--set {name}: {text!r} is not true/false")
+            changes[name] = text.lower() in ("true", "1", "yes")
+        elif isinstance(current, str):
+            changes[name] = text
+        elif current is None or isinstance(current, float):
+            if text.lower() in ("none", "") and name == "maf_mono_thigh_com_m":
+                changes[name] = None
+            else:
+                try:
+                    changes[name] = float(text)
+                except ValueError:
+                    raise ValueError(f"--set {name}: {text!r} is not a number") from None
+        elif isinstance(current, int):
+            try:
+                changes[name] = int(text)
+            except ValueError:
+                raise ValueError(f"--set {name}: {text!r} is not an integer") from None
+    return params.replace(**changes) if changes else params
+
+
+def _fmt(d: dict | None, keys=("mean", "sd")) -> str:
+    if d is None:
+        return "n/a"
+    vals = [d.get(k) for k in keys]
+    if any(v is None for v in vals):
+        return "n/a"
+    return " ± ".join(f"{v:.2f}" for v in vals)
+
+
+def _mi(d: dict | None) -> str:
+    return "n/a" if not d or d.get("median") is None else f"median {d['median']:.2f} (IQR {d['iqr']:.2f})"
+
+
+def format_text(rep: dict) -> str:
+    """The reproduction as short text tables (same figures as the JSON)."""
+    lines = [f"reference study post-processing — source {rep['source']}, preset {rep['preset']}",
+             "labels: hip letter A–E = 70, 60, 50, 40, 30 N·m, knee letter a–e = 70 … 30 N·m; "
+             "R_pen vs the unpowered device (study), % ; powers W/kg of body mass"]
+    for cond in ("noload", "loaded"):
+        c = rep.get(cond)
+        lines.append(f"\n[{cond}]")
+        if c is None:
+            lines.append("  not in this source")
+            continue
+        ir = c["ideal_reduction_pct"]
+        lines.append(f"  ideal reduction %: mono {_fmt(ir['mono'])}, bi {_fmt(ir['bi'])}")
+        for dev in ("mono", "bi"):
+            e = c["efficiency_loss_pct"][dev]
+            if e["lowest"] is None:
+                lines.append(f"  efficiency loss % {dev}: n/a")
+            else:
+                lines.append(f"  efficiency loss % {dev}: lowest {e['lowest']['label']} {_fmt(e['lowest'])}, "
+                             f"highest {e['highest']['label']} {_fmt(e['highest'])}, {_mi(e)}")
+        p = c["placement_improvement_pct"]
+        lines.append(f"  placement improvement %: thigh {_mi(p['mono_thigh'])}; shank {_mi(p['mono_shank'])}")
+        for dev in ("mono", "bi"):
+            r = c["regeneration_improvement_pct"][dev]
+            lines.append(f"  regeneration improvement % {dev}: " + "; ".join(f"η {k} {_mi(v)}" for k, v in r.items()))
+        for name, m in c["maf_w_per_kg"].items():
+            lines.append(f"  MAF W/kg {name}: {_fmt(m)}; with regeneration {_fmt(m, ('regen_mean', 'regen_sd'))}")
+        for name, s in c["selection"].items():
+            lines.append(f"  {name}: R_pen % {_fmt(s['reduction_pen_pct'])}, power {_fmt(s['power_w_per_kg'])}, "
+                         f"power η=0.65 {_fmt(s['power_regen_065_w_per_kg'])} W/kg")
+        nd = c["non_dominated_penalised"]
+        for dev in ("mono", "bi"):
+            lines.append(f"  non-dominated (penalised) {dev}: " + ("n/a" if nd[dev] is None else " ".join(nd[dev])))
+    return "\n".join(lines)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from exopareto.calculator.core import load_grid
+    from exopareto.calculator.study import preset, reproduce
+    from exopareto.store import default_db_path
+
+    params = preset(args.preset)
+    if args.fronts:
+        params = dataclasses.replace(params, fronts=args.fronts)
+    params = _parse_set(params, args.set)
+    grid = load_grid(args.db or default_db_path(), args.source)
+    rep = reproduce(grid, params)
+    print(json.dumps(rep, indent=2) if args.json else format_text(rep))
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "reproduce",
+        help="the reference study's own post-processing (penalised reductions, efficiency loss, "
+             "placements, regeneration, MAF) from a store",
+        description="Reproduce the post-processing of Bonab et al. (2021) exactly (preset 'study', "
+                    "quirks and hand-typed fronts included) or with our consistent choices (preset "
+                    "'consistent'), from the reference grid or from our own. Reductions %, powers and "
+                    "MAF W/kg of body mass (both legs). Keys: docs/calculator.md.")
+    p.add_argument("--source", choices=SOURCES, default="reference",
+                   help="grid to post-process: reference (the study's CMC grid) or exopareto (ours)")
+    p.add_argument("--db", default=None, help="store file (default: $EXOPARETO_DB or ./exopareto.duckdb)")
+    p.add_argument("--preset", choices=("study", "consistent"), default="study",
+                   help="study: the study's code exactly (default); consistent: our corrected choices")
+    p.add_argument("--fronts", choices=("hand", "computed"), default=None,
+                   help="front memberships: the study's hand-typed lists or computed by dominance "
+                        "(default: the preset's — hand for study, computed for consistent)")
+    p.add_argument("--set", action="append", default=None, metavar="NAME=VALUE",
+                   help="override one number of the preset, e.g. --set thigh_length_m=0.40 (repeatable)")
+    p.add_argument("--json", action="store_true", help="print the JSON object (keys in docs/calculator.md)")
+    p.set_defaults(func=_cmd_reproduce)
