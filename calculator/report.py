@@ -20,6 +20,7 @@ import polars as pl
 
 from .core import Grid, evaluate, load_grid
 from .settings import Settings
+from .study import LABEL_LEGEND
 
 DEFAULT_DESIGNS = ("mono:Cb", "bi:Ec")
 
@@ -137,7 +138,8 @@ def _rng(r: dict, fmt="{:.1f}") -> str:
 def format_report(rep: dict) -> str:
     """Human-readable tables of :func:`build_report`'s dict."""
     L = [f"exopareto report — source '{rep['source']}' ({rep['db']})",
-         "power: W/kg body mass, both legs, hip + knee; reduction: % of the unassisted rate; mean ± SD over trials"]
+         "power: W/kg body mass, both legs, hip + knee; reduction: % of the unassisted rate; mean ± SD over trials",
+         LABEL_LEGEND]
     for cond, c in rep["conditions"].items():
         L += ["", f"=== {cond} ===", "Ideal devices:",
               f"  {'device':6s} {'hip |P|':>14s} {'knee |P|':>14s} {'total |P|':>14s} {'max P+':>8s} {'reduction %':>15s}"]

@@ -48,6 +48,9 @@ STUDY_ETA_SWEEP = (0.0, 0.30, 0.37, 0.50, 0.65)
 #: η reported by ``solver reproduce`` (keys "0.30", "0.65").
 REPORTED_ETAS = (0.30, 0.65)
 FRONT_CHOICES = ("hand", "computed")
+#: One-line legend of the configuration labels (the study's naming).
+LABEL_LEGEND = ("labels: hip letter A B C D E = 70 60 50 40 30 N·m peak-torque limit, knee letter "
+                "a b c d e = 70 60 50 40 30 N·m (e.g. Cb = hip 50, knee 60 N·m); ideal = unlimited")
 PRESET_NAMES = ("study", "consistent")
 
 
@@ -742,3 +745,45 @@ def reproduce(grid, params: StudyParameters = STUDY, conditions=("noload", "load
     for cond in conditions:
         out[cond] = condition_figures(grid.conditions[cond], params) if cond in grid.conditions else None
     return out
+
+
+def _pm_text(d, a="mean", b="sd", digits=2) -> str:
+    if not d or d.get(a) is None:
+        return "n/a"
+    return f"{d[a]:.{digits}f}" + ("" if d.get(b) is None else f" ± {d[b]:.{digits}f}")
+
+
+def _mi_text(d, digits=2) -> str:
+    return "n/a" if not d or d.get("median") is None else f"{d['median']:.{digits}f} (IQR {d['iqr']:.{digits}f})"
+
+
+def flatten_figures(c: dict | None) -> list[tuple[str, str]]:
+    """(name, text) rows of one condition's figures (a :func:`condition_figures` dict), for tables
+    that put sources and presets side by side; ``None`` (condition absent) gives no rows."""
+    if c is None:
+        return []
+    rows = []
+    for dev in ("mono", "bi"):
+        rows.append((f"ideal reduction % {dev}", _pm_text(c["ideal_reduction_pct"][dev])))
+    for dev in ("mono", "bi"):
+        e = c["efficiency_loss_pct"][dev]
+        for end in ("lowest", "highest"):
+            rows.append((f"efficiency loss % {dev}, {end} member",
+                         "n/a" if e[end] is None else f"{e[end]['label']} {_pm_text(e[end])}"))
+        rows.append((f"efficiency loss % {dev}, median (IQR)", _mi_text(e)))
+    for alt in ("mono_thigh", "mono_shank"):
+        rows.append((f"placement improvement % {alt}, median (IQR)", _mi_text(c["placement_improvement_pct"][alt])))
+    for dev in ("mono", "bi"):
+        for eta, v in c["regeneration_improvement_pct"][dev].items():
+            rows.append((f"regeneration improvement % {dev}, η = {eta}", _mi_text(v)))
+    for name, v in c["maf_w_per_kg"].items():
+        rows.append((f"MAF W/kg {name}", _pm_text(v)))
+        rows.append((f"MAF W/kg {name}, regeneration η = 0.65", _pm_text(v, "regen_mean", "regen_sd")))
+    for name, v in c["selection"].items():
+        rows.append((f"{name} R_pen %", _pm_text(v["reduction_pen_pct"])))
+        rows.append((f"{name} power W/kg", _pm_text(v["power_w_per_kg"])))
+        rows.append((f"{name} power η = 0.65 W/kg", _pm_text(v["power_regen_065_w_per_kg"])))
+    for dev in ("mono", "bi"):
+        nd = c["non_dominated_penalised"][dev]
+        rows.append((f"non-dominated (penalised) {dev}", "n/a" if nd is None else " ".join(nd)))
+    return rows

@@ -32,6 +32,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     check.add_argument("--frames", type=int, default=None, metavar="N",
                        help="resample onto N frames (default: the native 999)")
     check.set_defaults(func=run_check)
+    export = sub.add_parser(
+        "export", help="write one study trial as OpenSim .mot (IK, degrees) / .sto (ID, N·m) files",
+        description="Write one trial as loaded by our bonab2021 loader (smoothed, periodic, one gait "
+                    "cycle from heel strike at 0 s to the next heel strike) as an OpenSim inverse-"
+                    "kinematics .mot (hip_flexion_r, knee_angle_r in degrees) and an inverse-dynamics "
+                    ".sto (hip_flexion_r_moment, knee_angle_r_moment in N·m), and print the "
+                    "`solver run --kinematics … --moments …` command that reads them back.")
+    export.add_argument("--subject", required=True, help="subject id, e.g. 05")
+    export.add_argument("--trial", type=int, required=True, help="trial 1–3")
+    export.add_argument("--condition", required=True, choices=["noload", "loaded"])
+    export.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (created)")
+    export.add_argument("--data", metavar="DIR", type=Path, default=None,
+                        help="data directory (default: $EXOPARETO_DATA or <repo>/../shared/datasets/bonab2021)")
+    export.add_argument("--json", action="store_true", help="print the paths and cycle timing as JSON")
+    export.set_defaults(func=run_export)
     data.set_defaults(func=lambda args: (data.print_help(), 1)[1])
 
 
@@ -134,3 +149,29 @@ def run_check(args: argparse.Namespace) -> int:
                 print(f"SHA256SUMS    MISMATCH {name}: {why}")
         print(f"load time     {s['load_time_s']:.3f} s")
     return 1 if mismatch else 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    """`solver data export`: one trial → OpenSim .mot/.sto (our own loader's output)."""
+    from exopareto.datasets import DataError, bonab2021
+    from exopareto.datasets.opensim import export_trial
+
+    sid = args.subject.zfill(2)
+    trials = bonab2021.load_trials(args.data)
+    match = [t for t in trials if t.subject_id == sid and t.trial == args.trial and t.condition == args.condition]
+    if not match:
+        known = sorted({t.subject_id for t in trials})
+        raise DataError(f"no trial subject {sid!r} trial {args.trial} condition {args.condition!r} "
+                        f"(subjects: {' '.join(known)}; trials 1–3)", field="--subject/--trial/--condition")
+    info = export_trial(match[0], args.out)
+    info["solver_run"] = (f"solver run --kinematics {info['kinematics']} --moments {info['moments']} "
+                          f"--start-s 0 --end-s {info['end_s']:.4f} --toe-off-s {info['toe_off_s']:.4f} "
+                          f"--mass-kg {info['body_mass_kg']:g} --device bi --hip 40 --knee 30 --json")
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        print(f"wrote {info['kinematics']} (IK, degrees) and {info['moments']} (ID, N·m)")
+        print(f"cycle 0 – {info['end_s']:.4f} s (heel strike to heel strike), toe-off {info['toe_off_s']:.4f} s, "
+              f"body mass {info['body_mass_kg']:g} kg; primary leg ({info['primary_leg']}) written as the _r coordinates")
+        print(f"read back: {info['solver_run']}")
+    return 0

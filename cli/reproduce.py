@@ -63,9 +63,12 @@ def _mi(d: dict | None) -> str:
 
 def format_text(rep: dict) -> str:
     """The reproduction as short text tables (same figures as the JSON)."""
+    from exopareto.calculator.study import LABEL_LEGEND
+
     lines = [f"reference study post-processing — source {rep['source']}, preset {rep['preset']}",
-             "labels: hip letter A–E = 70, 60, 50, 40, 30 N·m, knee letter a–e = 70 … 30 N·m; "
-             "R_pen vs the unpowered device (study), % ; powers W/kg of body mass"]
+             LABEL_LEGEND,
+             "R_pen = 100·(U − A)/(U + ΔMC): reduction vs walking with the device worn unpowered (%); "
+             "powers and MAF W/kg of body mass"]
     for cond in ("noload", "loaded"):
         c = rep.get(cond)
         lines.append(f"\n[{cond}]")

@@ -37,10 +37,11 @@ def cmd_run(args) -> int:
     res = simulate_trial(trial, configs, opts)
     base, out = res.scalars[0], dict(res.scalars[-1])
     out["source"] = "exopareto"
+    out["mode"] = opts.mode   # 'static' per-frame QP or 'dynamic' collocation (docs/dynamic.md)
     u, a = base["metabolic_w_per_kg"], out["metabolic_w_per_kg"]
     out["metabolic_reduction_pct"] = 100.0 * (u - a) / u
     order = ["source", "subject_id", "trial", "condition", "device", "label", "hip_limit_nm", "knee_limit_nm",
-             "metabolic_w_per_kg", "metabolic_reduction_pct"]
+             "metabolic_w_per_kg", "metabolic_reduction_pct", "mode"]
     out = {k: out[k] for k in order} | {k: v for k, v in out.items() if k not in order}
     if args.json:
         print(json.dumps(out, indent=2, default=lambda v: None if isinstance(v, float) and math.isnan(v) else v))

@@ -171,6 +171,38 @@ def write_storage(path: str | os.PathLike, time: np.ndarray, columns: dict[str, 
     return p
 
 
+def export_trial(trial: Trial, out_dir: str | os.PathLike, *, side: str = "r") -> dict:
+    """Write one loaded trial as OpenSim files: inverse kinematics ``.mot`` (degrees) and inverse
+    dynamics ``.sto`` (N·m) — the inputs :func:`trial_from_opensim` (and ``solver run
+    --kinematics/--moments``) read back.
+
+    One gait cycle from heel strike (t = 0 s) to the next heel strike of the same leg
+    (t = ``cycle_duration_s``; the periodic first frame is repeated there so the cycle is closed).
+    The trial's primary leg is written as the ``side`` coordinates (``hip_flexion_r``,
+    ``knee_angle_r``, ``*_moment``). Returns the paths and the cycle timing (s) needed to read the
+    files back.
+    """
+    if side not in ("r", "l"):
+        raise ValueError(f"side must be 'r' or 'l', got {side!r}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"subject{trial.subject_id}_{trial.condition}_trial{trial.trial}"
+    t = np.append(trial.time_s, trial.cycle_duration_s)
+    close = lambda a: np.append(a, a[0])  # noqa: E731 - periodic: frame 0 again at 100 %
+    kin = write_storage(out / f"{stem}_ik.mot", t, {
+        f"hip_flexion_{side}": np.rad2deg(close(trial.hip_flexion_rad)),
+        f"knee_angle_{side}": np.rad2deg(close(trial.knee_angle_rad))}, in_degrees=True,
+        name=f"{stem} inverse kinematics")
+    mom = write_storage(out / f"{stem}_id.sto", t, {
+        f"hip_flexion_{side}_moment": close(trial.hip_moment_nm),
+        f"knee_angle_{side}_moment": close(trial.knee_moment_nm)}, in_degrees=False,
+        name=f"{stem} inverse dynamics")
+    return {"kinematics": str(kin), "moments": str(mom), "start_s": 0.0,
+            "end_s": float(trial.cycle_duration_s),
+            "toe_off_s": float(trial.toe_off_pct / 100.0 * trial.cycle_duration_s),
+            "body_mass_kg": float(trial.body_mass_kg), "primary_leg": trial.primary_leg, "side": side}
+
+
 def _cut_cycle(st: Storage, label: str, start_s: float, end_s: float, n_fit: int) -> np.ndarray:
     """Column ``label`` over [start_s, end_s], linearly interpolated onto phase k/n_fit
     (k = 0…n_fit), i.e. both end points included."""

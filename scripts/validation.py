@@ -5,8 +5,11 @@
     python scripts/validation.py --db exopareto.duckdb [--out docs/validation.md]
 
 Reads both sources from one store (read-only); the reference numbers are only compared with,
-never fed into, our results. Also runs a few quick sensitivity solves (unassisted + ideal only) of
-modelling choices: muscle set, specific tension, frames per cycle.
+never fed into, our results. Also reproduces the study's own post-processing on both grids
+(`solver reproduce`, presets study and consistent) and re-solves the full grid under alternative
+modelling choices (muscle set, specific tension, frames per cycle, ideal cost: six variants × 42
+trials × 53 configurations, ≈ 1–2 min per variant on 2 cores; skip with --no-sensitivity).
+Progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import argparse
 import datetime as dt
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import duckdb
@@ -23,6 +27,12 @@ import polars as pl
 from scipy import stats
 
 ROOT = Path(__file__).resolve().parents[1]
+_T0 = time.perf_counter()
+
+
+def _progress(message: str) -> None:
+    """One progress line on stderr with the elapsed time (the document goes to --out)."""
+    print(f"[{time.perf_counter() - _T0:6.1f} s] {message}", file=sys.stderr, flush=True)
 
 
 def _q(con, sql, params=None) -> pl.DataFrame:
@@ -75,11 +85,14 @@ def _sensitivity() -> list[dict]:
     ]
     grid = standard_grid()
     rows = []
-    for name, opts in variants:
+    for v, (name, opts) in enumerate(variants, 1):
+        _progress(f"sensitivity {v}/{len(variants)}: {name}")
         trials = bonab2021.load_trials(n_frames=opts.n_frames)
         res = {"noload": [], "loaded": []}
         diff_bi = []
-        for t in trials:
+        for i, t in enumerate(trials, 1):
+            if i % 14 == 0:
+                _progress(f"  {name}: {i}/{len(trials)} trials")
             r = simulate_trial(t, grid, opts)
             u = r.scalars[0]["metabolic_w_per_kg"]
             mr = {(c.device, c.label): s["metabolic_w_per_kg"] for c, s in zip(r.configs, r.scalars)}
@@ -99,12 +112,57 @@ def _sensitivity() -> list[dict]:
     return rows
 
 
+def _study_section(db: Path) -> str:
+    """Markdown: `solver reproduce` for both sources and presets, side by side."""
+    import dataclasses
+
+    from exopareto.calculator.core import load_grid
+    from exopareto.calculator.study import CONSISTENT, STUDY, STUDY_HAND_FRONTS, flatten_figures, reproduce
+
+    runs = []
+    for source in ("reference", "exopareto"):
+        grid = load_grid(db, source)
+        runs.append((f"{source} · study", reproduce(grid, STUDY)))
+        runs.append((f"{source} · study, computed fronts", reproduce(grid, dataclasses.replace(STUDY, fronts="computed"))))
+        runs.append((f"{source} · consistent", reproduce(grid, CONSISTENT)))
+    L = ["## The study's post-processing, reproduced\n",
+         "`solver reproduce --source reference|exopareto --preset study|consistent --json` on the same store. "
+         "Preset *study* follows the reference study's analysis code exactly (R_pen = 100·(U − A)/(U + ΔMC) vs "
+         "the unpowered device; per-side masses doubled, one rotor inertia per joint, 0.52 m thigh length, "
+         "verbatim Browning regressions; MAF with β·m four times the per-side mass, mono thigh CoM 0.20 m, "
+         "β_waist 3.2 W/kg, P_dis·(1 − η); Tukey outliers dropped per configuration; SD with denominator n; "
+         "its hand-typed front memberships). *computed fronts* replaces the typed lists by our dominance on the "
+         "same means; *consistent* is our corrected set (docs/calculator.md, \"Presets\"). Efficiency loss is "
+         "over the un-penalised front, placement improvement over the penalised mono front, regeneration "
+         "improvement over the regeneration front (the study reuses one list for every η). Reductions and "
+         "improvements %, powers and MAF W/kg of body mass; n/a = not in the source (the reference has no "
+         "loaded mono torque-limited power, and the study typed no loaded penalised front).\n"]
+    for cond in ("noload", "loaded"):
+        names = [n for n, _ in flatten_figures(runs[0][1][cond])]
+        cols = ["figure"] + [n for n, _ in runs]
+        rows = []
+        vals = [dict(flatten_figures(r[cond])) for _, r in runs]
+        for name in names:
+            rows.append({"figure": name, **{c: v.get(name, "n/a") for c, v in zip(cols[1:], vals)}})
+        L.append(f"**{cond}**\n")
+        L.append(_table(rows, cols))
+        L.append("")
+    hand = "; ".join(f"{c} {k} {d}: {' '.join(v)}" for (c, k, d), v in STUDY_HAND_FRONTS.items())
+    L.append(f"The study's typed lists (its 1-based indices converted to labels): {hand}.\n")
+    return "\n".join(L)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--db", type=Path, default=Path("exopareto.duckdb"))
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "validation.md")
-    ap.add_argument("--no-sensitivity", action="store_true")
+    ap.add_argument("--db", type=Path, default=Path("exopareto.duckdb"),
+                    help="store with both sources 'exopareto' (solver build-db) and 'reference' "
+                         "(solver import-reference); default ./exopareto.duckdb")
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "validation.md",
+                    help="markdown file to write (default docs/validation.md)")
+    ap.add_argument("--no-sensitivity", action="store_true",
+                    help="skip the sensitivity re-solves (the slow part, ≈ 6–12 min on 2 cores)")
     args = ap.parse_args()
+    _progress(f"reading {args.db}")
     con = duckdb.connect(str(args.db), read_only=True)
     srcs = {r[0] for r in con.execute("SELECT DISTINCT source FROM simulations").fetchall()}
     if not {"exopareto", "reference"} <= srcs:
@@ -293,6 +351,9 @@ def main() -> int:
     w(_table([dict(r) for r in fr.iter_rows(named=True)], ["condition", "device", "source", "labels"]))
     w("\n(The reference has no knee power for mono loaded torque-limited configurations, so that front is empty.)\n")
 
+    _progress("the study's post-processing on both grids (solver reproduce)")
+    w(_study_section(args.db))
+
     if not args.no_sensitivity:
         w("## Sensitivity of our results to modelling choices (all 42 trials, full grid per variant)\n")
         rows = _sensitivity()
@@ -315,8 +376,9 @@ def main() -> int:
   changes shortening/lengthening heat.
 - **Muscle parameters.** Masses use Rajagopal's specific tension (0.6 MPa) and published fibre lengths; the
   OpenSim probe's default 0.25 MPa makes muscles 2.4× heavier — see the sensitivity table for its effect.
-- **Data.** The reference's own noload unassisted table comes from a different run than its assisted tables
-  (reference/README.md), which inflates the reference's noload reductions; loaded reductions are consistent.
+- **Data.** The reference's noload unassisted rates are the version of the authors' repository (commit 2724da8,
+  mean 6.59 W/kg) that the published noload figures come from; the repository's newest table (mean 7.19 W/kg) is
+  from a different run than the assisted tables (reference/README.md).
 """)
     w(f"""- **Where we agree.** The ranking of the 25 torque limits within a device (Spearman ρ of the per-configuration
   mean reductions: {'; '.join(summary_rho)}), the loss of saving as limits tighten, and that an ideal bi device needs
@@ -338,7 +400,7 @@ def main() -> int:
   simulation, not from smoothed data) plausibly add power.
 """)
     args.out.write_text("\n".join(L))
-    print(f"wrote {args.out}")
+    _progress(f"wrote {args.out}")
     return 0
 
 

@@ -138,12 +138,28 @@ def _mujoco():
 
 def _compile_myolegs():
     """Compile MyoLeg's bilateral legs (``build_spec("myolegs")``), ~0.5 s."""
+    import mujoco
     from myo_sim.build.compose import build_spec
 
-    with warnings.catch_warnings():
-        # MyoLeg attaches a sub-spec with an empty prefix; harmless for compiling.
-        warnings.filterwarnings("ignore", message="Attaching a spec with an empty prefix")
-        return build_spec("myolegs").compile()
+    # myo_sim's composition attaches the legs' sub-spec with prefix="" — harmless for compiling
+    # (we never save the model). MuJoCo reports it twice: as a Python UserWarning and through its
+    # C warning handler, whose default prints to stdout and appends to ./MUJOCO_LOG.TXT. During
+    # the compile we route the C handler into Python: that known message is dropped, any other
+    # MuJoCo warning is re-issued as a RuntimeWarning; the previous handler is restored after.
+    harmless = "Attaching a spec with an empty prefix"
+    caught: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(caught.append)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=harmless)
+            model = build_spec("myolegs").compile()
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    for message in caught:
+        if harmless not in message:
+            warnings.warn(f"MuJoCo: {message}", RuntimeWarning, stacklevel=2)
+    return model
 
 
 def _package_version(name: str) -> str:
