@@ -254,3 +254,44 @@ def test_consistent_preset_differs_where_documented(ref_grid):
     # same ideal mean (ddof changes only the SD)
     assert c["ideal_reduction_pct"]["mono"]["mean"] == s["ideal_reduction_pct"]["mono"]["mean"]
     assert c["ideal_reduction_pct"]["mono"]["sd"] > s["ideal_reduction_pct"]["mono"]["sd"]
+
+
+def test_independent_pipeline_from_the_authors_source_files(data_dir, ref_grid):
+    """Independent check of the whole path (import → grid → study preset): recompute the noload
+    mono efficiency loss and placement improvement straight from the authors' verbatim tables
+    (reference/source/ as listed in grid_sources.csv, their layout: 525 rows = 21 trials outer × 25 configurations inner, read
+    as (25, 21) in Fortran order) with the formulas written out here, and compare."""
+    src = data_dir / "reference" / "source"
+    u = np.loadtxt(src / "_alt_versions/2724da8/Data/Unassist/noload_metabolics_energy.csv", delimiter=",")
+    a = np.reshape(np.loadtxt(src / "_alt_versions/0868c5e/Data/Pareto/monoarticular_pareto_noload_processed_metabolics_energy.csv",
+                              delimiter=","), (25, 21), order="F")
+    assert u.shape == (21,) and 6.4 < u.mean() < 6.8          # the 2724da8 version: mean 6.59 W/kg
+    hip = np.repeat([70, 60, 50, 40, 30], 5)[:, None] / 2.0  # N = T_limit / 2 N·m
+    knee = np.tile([70, 60, 50, 40, 30], 5)[:, None] / 2.0
+
+    def penalty(waist, thigh, c_thigh, shank, c_shank):
+        i_t = 5.06e-4 * hip ** 2 + c_thigh ** 2 * 2 * thigh
+        i_s = 5.06e-4 * knee ** 2 + (0.52 + c_shank) ** 2 * 2 * shank
+        return (0.045 * 2 * waist + 0.075 * 2 * thigh + ((-0.74 + 1.81 * (i_t + 2.52) / 2.52) - 1) * u
+                + 0.076 * 2 * shank + ((0.63749 + 0.40916 * (i_s + 2.52) / 2.52) - 1) * u)
+
+    def tukey_mean(x):
+        q1, q3 = np.nanpercentile(x, [25, 75], axis=1, keepdims=True)
+        keep = (x >= q1 - 1.5 * (q3 - q1)) & (x <= q3 + 1.5 * (q3 - q1))
+        return np.array([row[k].mean() for row, k in zip(x, keep)])
+
+    labels = [h + k for h in "ABCDE" for k in "abcde"]
+    r = 100 * (u - a) / u
+    d_typ = penalty(3.0, 2.5, 0.30, 0.9, 0.18)
+    rpen = 100 * (u - a) / (u + d_typ)
+    loss = tukey_mean(100 * (r - rpen) / r)
+    members = [labels.index(x) for x in ("Ee", "De", "Ce", "Cd", "Cc", "Bc", "Bb", "Ba", "Ab", "Aa")]
+    rep = study.reproduce(ref_grid, STUDY)["noload"]
+    e = rep["efficiency_loss_pct"]["mono"]
+    assert e["median"] == pytest.approx(np.median(loss[members]), abs=1e-3)
+    assert e["lowest"]["mean"] == pytest.approx(loss[members].min(), abs=1e-3)
+    rpen_thigh = 100 * (u - a) / (u + penalty(3.0, 2.5, 0.20, 0.9, 0.18))
+    imp = tukey_mean(100 * (rpen_thigh - rpen) / rpen_thigh)
+    pen_members = [labels.index(x) for x in ("Ee", "Ed", "De", "Dd", "Dc", "Cd", "Cc", "Cb")]
+    assert rep["placement_improvement_pct"]["mono_thigh"]["median"] == pytest.approx(
+        np.median(imp[pen_members]), abs=1e-3)
