@@ -295,3 +295,25 @@ def test_independent_pipeline_from_the_authors_source_files(data_dir, ref_grid):
     pen_members = [labels.index(x) for x in ("Ee", "Ed", "De", "Dd", "Dc", "Cd", "Cc", "Cb")]
     assert rep["placement_improvement_pct"]["mono_thigh"]["median"] == pytest.approx(
         np.median(imp[pen_members]), abs=1e-3)
+
+
+def test_sql_study_views_match_the_calculator(reference_db, ref_grid):
+    """v_study_penalised / v_pareto_study (schemas/003_study_views.sql) give the study preset's
+    per-trial R_pen and the same penalised fronts as calculator.study."""
+    import duckdb
+
+    con = duckdb.connect(str(reference_db), read_only=True)
+    rows = con.execute("""SELECT subject_id, trial, reduction_vs_unpowered_pct, efficiency_loss_pct
+                          FROM v_study_penalised WHERE source='reference' AND condition='noload'
+                          AND device='mono' AND label='Cb' ORDER BY subject_id, trial""").fetchall()
+    cg = ref_grid.conditions["noload"]
+    d = study._device(cg, "mono")
+    _, rpen = study._penalised(cg, d, STUDY, "mono")
+    i = d.labels.index("Cb")
+    assert np.allclose([r[2] for r in rows], rpen[i], atol=1e-9)
+    fronts = dict(con.execute("""SELECT device, list(label ORDER BY label) FROM v_pareto_study
+                                 WHERE source='reference' AND condition='noload' AND on_front
+                                 GROUP BY device""").fetchall())
+    con.close()
+    rep = study.reproduce(ref_grid, STUDY)["noload"]["non_dominated_penalised"]
+    assert sorted(fronts["mono"]) == sorted(rep["mono"]) and sorted(fronts["bi"]) == sorted(rep["bi"])

@@ -7,6 +7,7 @@ import duckdb
 import pytest
 
 from exopareto.cli import main
+from exopareto.store import SCHEMA_VERSION
 
 V_SIM = ["source", "subject_id", "trial", "condition", "device", "label", "hip_limit_nm", "knee_limit_nm",
          "metabolic_w_per_kg", "metabolic_reduction_pct", "hip_abs_power_w_per_kg", "knee_abs_power_w_per_kg",
@@ -72,7 +73,7 @@ def test_build_db_full_grid_and_info_and_report(tmp_path, capsys):
     con.close()
     assert main(["db", "info", "--db", str(db), "--json"]) == 0
     info = _json(capsys)
-    assert info["schema_version"] == 1 and info["simulations"]["exopareto"]["loaded"]["bi"] == 546
+    assert info["schema_version"] == SCHEMA_VERSION and info["simulations"]["exopareto"]["loaded"]["bi"] == 546
     assert main(["report", "--db", str(db), "--source", "exopareto", "--json"]) == 0
     rep = _json(capsys)
     assert rep["has_profiles"] and rep["status_counts"] == {"ok": 2226}
