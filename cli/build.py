@@ -18,9 +18,22 @@ def cmd_build(args) -> int:
     opts = solver_options(args)
     extra = parse_limits(args.limits) if args.limits else None
     db = args.db or default_db_path()
+    if getattr(args, "model", None):
+        from exopareto.solver.opensim_simulate import build_db_opensim
+
+        from .run import _tension, opensim_trial
+
+        progress = None if args.quiet else build.progress_printer(sys.stderr)
+        summary = build_db_opensim(db, [opensim_trial(args, opts.n_frames)], extra_limits=extra, options=opts,
+                                   progress=progress, **_tension(args))
+        return _report(summary, args)
     jobs = args.jobs or build.default_jobs()
     progress = None if args.quiet else build.progress_printer(sys.stderr)
     summary = build.build_db(db, args.data, extra_limits=extra, jobs=jobs, options=opts, progress=progress)
+    return _report(summary, args)
+
+
+def _report(summary: dict, args) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -41,5 +54,19 @@ def register(sub) -> None:
                                     "every hip × knee pair is added to the standard 70…30 grid")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    g = p.add_argument_group("your own OpenSim model and trial (instead of the study data)")
+    from .run import add_model_argument
+
+    add_model_argument(g)
+    g.add_argument("--kinematics", type=Path, help="inverse-kinematics .mot/.sto of the model's coordinates")
+    g.add_argument("--moments", type=Path, help="inverse-dynamics .sto (<coordinate>_moment), N·m")
+    g.add_argument("--start-s", dest="start_s", type=float, help="heel strike starting the cycle, s")
+    g.add_argument("--end-s", dest="end_s", type=float, help="next heel strike of the same leg, s")
+    g.add_argument("--mass-kg", dest="mass_kg", type=float, help="body mass, kg (default the model's total mass)")
+    g.add_argument("--toe-off-s", dest="toe_off_s", type=float, help="toe-off of that leg, s (else estimated)")
+    g.add_argument("--side", choices=["r", "l"], default="r", help="primary leg (default r)")
+    g.add_argument("--subject", help="subject label (default 'lab')")
+    g.add_argument("--trial", type=int, help="trial number (default 1)")
+    g.add_argument("--condition", choices=["noload", "loaded"], help="condition (default noload)")
     add_solver_options(p)
     p.set_defaults(func=cmd_build)

@@ -18,6 +18,12 @@ def cmd_run(args) -> int:
 
     opts = solver_options(args)
     cfg = configuration(args.device, args.hip, args.knee)
+    configs = [UNASSISTED] if cfg.device == "none" else [UNASSISTED, cfg]
+    if getattr(args, "model", None):
+        from exopareto.solver.opensim_simulate import simulate_opensim_trial
+
+        otrial = opensim_trial(args, opts.n_frames)
+        return _print(simulate_opensim_trial(otrial, configs, opts, **_tension(args)), args)
     if args.kinematics or args.moments:
         trial = _opensim_trial(args, opts)
     else:
@@ -33,8 +39,10 @@ def cmd_run(args) -> int:
                             f"(subjects: {' '.join(known)}; trials 1–3; conditions noload, loaded)",
                             field="--subject/--trial/--condition")
         trial = match[0]
-    configs = [UNASSISTED] if cfg.device == "none" else [UNASSISTED, cfg]
-    res = simulate_trial(trial, configs, opts)
+    return _print(simulate_trial(trial, configs, opts), args)
+
+
+def _print(res, args) -> int:
     base, out = res.scalars[0], dict(res.scalars[-1])
     out["source"] = "exopareto"
     out["mode"] = opts.mode   # 'static' per-frame QP or 'dynamic' collocation (docs/dynamic.md)
@@ -51,6 +59,28 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _tension(args) -> dict:
+    """Muscle-mass specific tension for an OpenSim model: --specific-tension, else the probe's 0.25 MPa."""
+    v = getattr(args, "specific_tension_pa", None)
+    return {} if v is None else {"specific_tension_pa": v}
+
+
+def opensim_trial(args, n_frames: int):
+    """The user's IK/ID files on their OpenSim model (``--model``), one gait cycle."""
+    from exopareto.solver.opensim_model import get_opensim_model
+    from exopareto.solver.opensim_simulate import load_opensim_trial
+
+    missing = [f"--{n.replace('_', '-')}" for n in ("kinematics", "moments", "start_s", "end_s")
+               if getattr(args, n) is None]
+    if missing:
+        raise ValueError(f"with --model, also give {', '.join(missing)}")
+    model = get_opensim_model(args.model)
+    return load_opensim_trial(model, args.kinematics, args.moments, start_s=args.start_s, end_s=args.end_s,
+                              subject_id=args.subject or "lab", trial=args.trial or 1,
+                              condition=args.condition or "noload", body_mass_kg=args.mass_kg,
+                              toe_off_s=args.toe_off_s, side=args.side, n_frames=n_frames)
+
+
 def _opensim_trial(args, opts):
     """A Trial from the user's own OpenSim inverse-kinematics .mot/.sto and inverse-dynamics .sto."""
     from exopareto.datasets.opensim import trial_from_opensim
@@ -65,6 +95,13 @@ def _opensim_trial(args, opts):
                               toe_off_s=args.toe_off_s, side=args.side, n_frames=opts.n_frames)
 
 
+def add_model_argument(g) -> None:
+    g.add_argument("--model", type=Path,
+                   help="your OpenSim model (.osim, Millard2012EquilibriumMuscle muscles): solve on its actuated "
+                        "coordinates (e.g. hips, knees, ankles of both legs); needs the extra [opensim]. "
+                        "--kinematics/--moments then name the model's coordinates and <coordinate>_moment columns")
+
+
 def register(sub) -> None:
     p = sub.add_parser("run", help="run one trial × configuration and print its scalars",
                        description="Run one simulation (plus the trial's unassisted baseline for the reduction).\n" + UNITS,
@@ -77,11 +114,13 @@ def register(sub) -> None:
     p.add_argument("--knee", default="ideal", help="knee actuator peak-torque limit, N·m, or 'ideal'")
     p.add_argument("--json", action="store_true", help="print JSON with the column names of v_simulations")
     g = p.add_argument_group("your own OpenSim data (instead of --subject/--trial from the study)")
+    add_model_argument(g)
     g.add_argument("--kinematics", type=Path, help="inverse-kinematics .mot/.sto (hip_flexion_r, knee_angle_r)")
     g.add_argument("--moments", type=Path, help="inverse-dynamics .sto (hip_flexion_r_moment, knee_angle_r_moment), N·m")
     g.add_argument("--start-s", dest="start_s", type=float, help="heel strike starting the cycle, s")
     g.add_argument("--end-s", dest="end_s", type=float, help="next heel strike of the same leg, s")
-    g.add_argument("--mass-kg", dest="mass_kg", type=float, help="body mass (without load), kg")
+    g.add_argument("--mass-kg", dest="mass_kg", type=float,
+                   help="body mass (without load), kg (with --model: default the model's total mass)")
     g.add_argument("--toe-off-s", dest="toe_off_s", type=float, help="toe-off of that leg, s (else estimated)")
     g.add_argument("--side", choices=["r", "l"], default="r", help="leg of the coordinates (default r)")
     add_solver_options(p)

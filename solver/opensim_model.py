@@ -91,6 +91,10 @@ DEFAULT_SLOW_TWITCH_RATIO = 0.5
 PENNATION_MODES = ("opensim_so", "physical")
 
 
+#: Low-pass cut-off (Hz) of the coordinates, as the Gait10dof18musc example's AnalyzeTool/ID set-ups.
+COORDINATE_CUTOFF_HZ = 6.0
+
+
 class OpenSimMissingError(ImportError):
     """The optional dependency ``opensim`` is not installed."""
 
@@ -343,6 +347,10 @@ class OpenSimModel:
             out[:, i] = [c.calcValue(float(v)) for v in col]
         return out
 
+    def passive_multiplier(self, norm_fiber_length: np.ndarray) -> np.ndarray:
+        """Millard passive fibre force–length multiplier f_PE(l̃) (n, m), dimensionless."""
+        return self._curve(self._fpe, np.atleast_2d(np.asarray(norm_fiber_length, float)))
+
     def _forces(self, length: np.ndarray, velocity: np.ndarray, moment_arm: np.ndarray) -> OpenSimGeometry:
         lopt, f0 = self.optimal_fiber_length_m, self.max_isometric_force_n
         x = length - self.tendon_slack_length_m
@@ -418,3 +426,31 @@ def get_opensim_model(path: str | os.PathLike, actuated: tuple[str, ...] | None 
 def _cached(path: str, mtime_ns: int, actuated: tuple[str, ...] | None, pennation: str,
             passive: bool) -> OpenSimModel:
     return OpenSimModel(path, actuated, pennation=pennation, passive=passive)
+
+
+def analyze_tool_coordinates(model: OpenSimModel, ik_path: str | Path, times_s: np.ndarray,
+                             cutoff_hz: float = COORDINATE_CUTOFF_HZ) -> tuple[np.ndarray, np.ndarray]:
+    """(q, q̇) at ``times_s`` over ``model.coordinate_names`` as OpenSim's AnalyzeTool makes them:
+    pad, IIR low-pass at ``cutoff_hz``, degrees → rad, 5th-order GCV splines (value, derivative)."""
+    osim = opensim_module()
+    sto = osim.Storage(str(ik_path))
+    sto.pad(sto.getSize() // 2)
+    if cutoff_hz and cutoff_hz > 0:
+        sto.lowpassIIR(float(cutoff_hz))
+    if sto.isInDegrees():
+        model._model.getSimbodyEngine().convertDegreesToRadians(sto)
+    splines = osim.GCVSplineSet(5, sto)
+    names = model.coordinate_names
+    missing = [c for c in names if splines.getIndex(c) < 0]
+    q = np.tile(model.coordinate_default, (len(times_s), 1))
+    qd = np.zeros_like(q)
+    deriv = osim.StdVectorInt([0])
+    for j, c in enumerate(names):
+        if c in missing:
+            continue
+        f = splines.get(c)
+        for i, t in enumerate(times_s):
+            x = osim.Vector(1, float(t))
+            q[i, j] = f.calcValue(x)
+            qd[i, j] = f.calcDerivative(deriv, x)
+    return q, qd

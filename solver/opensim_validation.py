@@ -36,15 +36,13 @@ import numpy as np
 from exopareto.datasets.opensim import read_storage
 
 from . import metabolics, muscle
-from .opensim_model import OpenSimModel, opensim_module
+from .opensim_model import COORDINATE_CUTOFF_HZ, OpenSimModel, analyze_tool_coordinates, opensim_module
 from .static_opt import solve_frames
 
 #: Folder name of the shared example (under ../shared/datasets).
 EXAMPLE_NAME = "opensim_gait10dof18musc"
 #: Right heel strike to the next right heel strike (s), from the example's README.
 CYCLE_S = (0.6183, 1.8533)
-#: AnalyzeTool's low-pass cut-off for the coordinates used for results/ (Hz; README).
-COORDINATE_CUTOFF_HZ = 6.0
 #: Reserve optimal force of the example's CoordinateActuators (N·m; gait10dof_Reserve_Actuators.xml).
 EXAMPLE_RESERVE_OPTIMAL_FORCE_NM = 1.0
 #: OpenSim SO settings used for results/ (README): activation exponent, convergence, iterations.
@@ -95,34 +93,6 @@ def default_example_dir() -> Path:
     return Path(__file__).resolve().parents[2] / "shared" / "datasets" / EXAMPLE_NAME
 
 
-def analyze_tool_coordinates(model: OpenSimModel, ik_path: str | Path, times_s: np.ndarray,
-                             cutoff_hz: float = COORDINATE_CUTOFF_HZ) -> tuple[np.ndarray, np.ndarray]:
-    """(q, q̇) at ``times_s`` over ``model.coordinate_names`` as OpenSim's AnalyzeTool makes them:
-    pad, IIR low-pass at ``cutoff_hz``, degrees → rad, 5th-order GCV splines (value, derivative)."""
-    osim = opensim_module()
-    sto = osim.Storage(str(ik_path))
-    sto.pad(sto.getSize() // 2)
-    if cutoff_hz and cutoff_hz > 0:
-        sto.lowpassIIR(float(cutoff_hz))
-    if sto.isInDegrees():
-        model._model.getSimbodyEngine().convertDegreesToRadians(sto)
-    splines = osim.GCVSplineSet(5, sto)
-    names = model.coordinate_names
-    missing = [c for c in names if splines.getIndex(c) < 0]
-    q = np.tile(model.coordinate_default, (len(times_s), 1))
-    qd = np.zeros_like(q)
-    deriv = osim.StdVectorInt([0])
-    for j, c in enumerate(names):
-        if c in missing:
-            continue
-        f = splines.get(c)
-        for i, t in enumerate(times_s):
-            x = osim.Vector(1, float(t))
-            q[i, j] = f.calcValue(x)
-            qd[i, j] = f.calcDerivative(deriv, x)
-    return q, qd
-
-
 def run_opensim_so(files: ExampleFiles, out_dir: str | Path, start_s: float = CYCLE_S[0],
                    end_s: float = CYCLE_S[1]) -> dict:
     """Run OpenSim's StaticOptimization (AnalyzeTool) live with the README's settings.
@@ -166,25 +136,11 @@ def exopareto_rates_w(model: OpenSimModel, geo, activation: np.ndarray,
                       specific_tension_pa: float = muscle.SPECIFIC_TENSION_PA) -> np.ndarray:
     """exopareto's Umberger/Uchida rates (W, (n, m)) for static-optimisation activations on an
     OpenSim model's rigid-tendon states (excitation = activation; probe-default muscle mass)."""
-    a = np.asarray(activation, float)
-    f0 = model.max_isometric_force_n
-    vmax = np.unique(model.max_contraction_velocity_l0_s)
-    if vmax.size != 1:
-        raise ValueError("muscles with different max contraction velocities are not supported")
-    active = a * f0 * geo.active_force_length_multiplier * geo.force_velocity_multiplier
-    passive = f0 * np.asarray(
-        [[c.calcValue(float(v)) for c, v in zip(model._fpe, row)] for row in geo.norm_fiber_length])
-    rates = metabolics.umberger2010_rates(
-        excitation=a, activation=a, norm_fiber_length=geo.norm_fiber_length,
-        fiber_velocity_m_s=geo.fiber_velocity_m_s, active_fiber_force_n=active,
-        fiber_force_n=active + passive, max_isometric_force_n=f0,
-        optimal_fiber_length_m=model.optimal_fiber_length_m,
-        muscle_mass_kg=muscle.muscle_mass_kg(f0, model.optimal_fiber_length_m,
-                                             specific_tension_pa=specific_tension_pa),
-        slow_twitch_fraction=model.slow_twitch_fraction,
-        active_force_length_multiplier=geo.active_force_length_multiplier,
-        max_contraction_velocity_l0_s=float(vmax[0]))
-    return np.asarray(rates.total_w, float)
+    from .opensim_simulate import metabolic_rates_w
+
+    mass = muscle.muscle_mass_kg(model.max_isometric_force_n, model.optimal_fiber_length_m,
+                                 specific_tension_pa=specific_tension_pa)
+    return metabolic_rates_w(model, geo, activation, activation, np.asarray(mass, float))
 
 
 def opensim_probe_rates_w(model: OpenSimModel, q: np.ndarray, qd: np.ndarray,
