@@ -229,3 +229,121 @@ def test_cli_validate_json_keys(capsys, monkeypatch, crosscheck):
     assert set(out["muscles"]["soleus_r"]) == {"rms", "max_abs", "r"}
     assert set(out["metabolic_w_per_kg"]) == {"exopareto", "opensim"}
     assert set(out["time_s"]) == {"exopareto", "exopareto_solve", "opensim_so"}
+
+
+# ---------------------------------------------------------------- the grid on the OpenSim model
+@pytest.fixture(scope="module")
+def otrial(model):
+    """Real data: the example's right gait cycle on 100 frames."""
+    from exopareto.solver.opensim_simulate import load_opensim_trial
+
+    return load_opensim_trial(model, EXAMPLE / "IK" / "subject01_walk_IK.mot",
+                              EXAMPLE / "ID" / "subject01_walk_ID.sto", start_s=0.6183, end_s=1.8533,
+                              n_frames=100)
+
+
+@pytest.fixture(scope="module")
+def grid_results(model, otrial):
+    from exopareto.solver.grid import standard_grid
+    from exopareto.solver.opensim_simulate import simulate_opensim_trial
+
+    return simulate_opensim_trial(otrial, standard_grid(None), model=model)
+
+
+def test_trial_view_is_flexion_positive(otrial, model):
+    from exopareto.solver.opensim_simulate import knee_flexion_sign
+
+    assert knee_flexion_sign(model, "r") == -1.0            # gait10dof: knee_angle positive in extension
+    tr = otrial.trial
+    assert tr.body_mass_kg == pytest.approx(72.6, abs=0.05)  # model total mass (README: 72.6 kg)
+    assert np.rad2deg(tr.knee_angle_rad).max() > 50         # swing knee flexion, positive
+    assert np.rad2deg(tr.knee_angle_rad).min() > -10
+    assert 55 < tr.toe_off_pct < 70
+    assert otrial.moments_nm.shape == (100, 6)
+
+
+def test_grid_identities(grid_results):
+    res = grid_results
+    sc = {(s["device"], s["label"]): s for s in res.scalars}
+    assert all(s["status"] == "ok" for s in res.scalars)
+    # ideal mono ≡ ideal bi (same reachable generalized forces, joint-space cost)
+    assert sc[("mono", "ideal")]["metabolic_w_per_kg"] == pytest.approx(sc[("bi", "ideal")]["metabolic_w_per_kg"], rel=1e-9)
+    base = sc[("none", "unassisted")]["metabolic_w_per_kg"]
+    for (dev, label), s in sc.items():
+        if dev == "none":
+            continue
+        assert s["metabolic_w_per_kg"] <= base + 1e-9
+        assert s["metabolic_w_per_kg"] >= sc[(dev, "ideal")]["metabolic_w_per_kg"] - 1e-6
+        i = res.configs.index(next(c for c in res.configs if c.device == dev and c.label == label))
+        for j, lim in enumerate((res.configs[i].hip_limit_nm, res.configs[i].knee_limit_nm)):
+            if lim is not None:
+                assert np.abs(res.torque_nm[i, :, j]).max() <= lim + 1e-6
+    np.testing.assert_allclose(res.power_w, res.torque_nm * res.speed_rad_s)
+
+
+def test_grid_unassisted_equals_so_objective(grid_results, otrial):
+    """Unassisted, the grid's QP is OpenSim SO's problem: the muscles' moments + reserves balance
+    the inverse-dynamics moments (flexion-positive view of the right leg)."""
+    res = grid_results
+    net = res.muscle_moment_nm[0] + res.reserve_nm[0]
+    np.testing.assert_allclose(net, res.joint_moment_nm, atol=1e-6)
+    assert np.abs(res.reserve_nm[0]).max() < 0.05
+
+
+def test_ankle_muscles_carry_the_ankle(grid_results, model):
+    """With the ideal hip-knee device, the ankle moment is still produced by the muscles: soleus
+    stays active in stance, the uniarticular hip/knee muscles drop to their minimum."""
+    res = grid_results
+    i_ideal = next(i for i, c in enumerate(res.configs) if c.device == "mono" and c.label == "ideal")
+    a = res.activation[i_ideal]
+    assert a[:, model.muscles.index("soleus_r")].max() > 0.2
+    for name in ("vasti_r", "glut_max_r", "iliopsoas_r", "bifemsh_r"):
+        assert a[:, model.muscles.index(name)].max() < 0.02, name
+
+
+def test_cli_run_with_model(capsys):
+    _need_opensim()
+    import json
+
+    from exopareto import cli
+
+    rc = cli.main(["run", "--model", str(EXAMPLE / "model/subject01.osim"),
+                   "--kinematics", str(EXAMPLE / "IK/subject01_walk_IK.mot"),
+                   "--moments", str(EXAMPLE / "ID/subject01_walk_ID.sto"),
+                   "--start-s", "0.6183", "--end-s", "1.8533", "--device", "bi", "--hip", "50",
+                   "--knee", "40", "--frames", "100", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["device"] == "bi" and out["hip_limit_nm"] == 50
+    assert 0 < out["metabolic_reduction_pct"] < 60
+    assert out["status"] == "ok"
+
+
+def test_cli_build_db_with_model(tmp_path):
+    _need_opensim()
+    import duckdb
+
+    from exopareto import cli
+
+    db = tmp_path / "os.duckdb"
+    rc = cli.main(["build-db", "--model", str(EXAMPLE / "model/subject01.osim"),
+                   "--kinematics", str(EXAMPLE / "IK/subject01_walk_IK.mot"),
+                   "--moments", str(EXAMPLE / "ID/subject01_walk_ID.sto"),
+                   "--start-s", "0.6183", "--end-s", "1.8533", "--frames", "100", "--db", str(db), "--quiet"])
+    assert rc == 0
+    con = duckdb.connect(str(db), read_only=True)
+    assert con.execute("SELECT count(*) FROM v_simulations").fetchone()[0] == 53
+    muscles = {r[0] for r in con.execute("SELECT muscle FROM muscles").fetchall()}
+    assert {"soleus_r", "tib_ant_l", "vasti_r"} <= muscles
+
+
+def test_missing_model_column_is_named(model, tmp_path):
+    from exopareto.datasets.errors import DataError
+    from exopareto.datasets.opensim import read_storage, write_storage
+    from exopareto.solver.opensim_simulate import load_opensim_trial
+
+    st = read_storage(EXAMPLE / "ID/subject01_walk_ID.sto")
+    cols = {lb: st.column(lb) for lb in st.labels[1:] if lb != "ankle_angle_l_moment"}
+    bad = write_storage(tmp_path / "id.sto", st.time, cols, in_degrees=False)
+    with pytest.raises(DataError, match="ankle_angle_l_moment"):
+        load_opensim_trial(model, EXAMPLE / "IK/subject01_walk_IK.mot", bad, start_s=0.6183, end_s=1.8533)
