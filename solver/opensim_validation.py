@@ -328,3 +328,81 @@ def _read_cmc_states(path: Path) -> tuple[list[str], np.ndarray]:
     rows = [np.array(ln.split(), dtype=float) for ln in lines[start + 1:] if ln.strip()]
     data = np.vstack([r for r in rows if r.size == len(labels)])
     return [lb.strip() for lb in labels], data
+
+
+#: MyoLeg (Rajagopal 2016) muscles matching each Gait10dof18musc muscle (one leg, no side suffix).
+#: Multi-bundle groups are compared through their F0-weighted mean moment arm.
+MYOLEG_MATCH: dict[str, tuple[str, ...]] = {
+    "hamstrings": ("semimem", "semiten", "bflh"), "bifemsh": ("bfsh",),
+    "glut_max": ("glmax1", "glmax2", "glmax3"), "iliopsoas": ("iliacus", "psoas"),
+    "rect_fem": ("recfem",), "vasti": ("vasint", "vaslat", "vasmed"), "gastroc": ("gaslat", "gasmed"),
+}
+
+
+def moment_arm_comparison(data_dir: str | Path | None = None, n_frames: int = 100) -> list[dict]:
+    """MyoLeg vs the OpenSim example's moment arms (m) for the matching muscles over the example's
+    right-leg gait cycle (hip flexion and knee angle of each frame; MyoLeg's ankle held at 0, the
+    OpenSim model at the frame's ankle angle). Knee moment arms in the flexion-positive convention
+    (positive = a tension flexes the knee). One row per (muscle, coordinate)."""
+    from .model import get_model
+    from .opensim_simulate import knee_flexion_sign, load_opensim_trial
+
+    files = ExampleFiles.from_dir(data_dir or default_example_dir())
+    osm = OpenSimModel(files.model)
+    ot = load_opensim_trial(osm, files.ik, files.id, start_s=CYCLE_S[0], end_s=CYCLE_S[1], n_frames=n_frames)
+    r_os = osm.geometry(ot.q, np.zeros_like(ot.q)).moment_arm_m
+    myo = get_model("sagittal_hk_gas")
+    r_my = myo.geometry(ot.trial.hip_flexion_rad, ot.trial.knee_angle_rad).moment_arm_m
+    sign = knee_flexion_sign(osm, "r")
+    rows = []
+    for name, group in MYOLEG_MATCH.items():
+        i = osm.muscles.index(f"{name}_r")
+        idx = [myo.muscles.index(g) for g in group]
+        w = myo.max_isometric_force_n[idx] / myo.max_isometric_force_n[idx].sum()
+        for coord, j_os, j_my, s in (("hip_flexion", osm.dofs.index("hip_flexion_r"), 0, 1.0),
+                                     ("knee_angle", osm.dofs.index("knee_angle_r"), 1, sign)):
+            a = s * r_os[:, i, j_os]
+            b = r_my[:, idx, j_my] @ w
+            if np.abs(a).max() < 1e-3 and np.abs(b).max() < 1e-3:
+                continue
+            rows.append({"muscle": name, "myoleg": "+".join(group), "coordinate": coord,
+                         "opensim_min_m": float(a.min()), "opensim_max_m": float(a.max()),
+                         "myoleg_min_m": float(b.min()), "myoleg_max_m": float(b.max()),
+                         "rms_diff_m": float(np.sqrt(np.mean((a - b) ** 2))),
+                         "r": float(np.corrcoef(a, b)[0, 1]) if a.std() > 1e-9 and b.std() > 1e-9 else float("nan")})
+    return rows
+
+
+def assisted_grid_comparison(data_dir: str | Path | None = None, n_frames: int = 100) -> dict:
+    """The standard grid (mono/bi, ideal + torque-limited) on the example's right gait cycle with
+    (a) the whole-body OpenSim model (hips, knees, ankles of both legs, 18 muscles) and (b) the
+    hip–knee-only MyoLeg model (29 muscles, one averaged leg × 2) on the same hip/knee trial.
+    Returns per configuration the gross rates (W/kg), reductions (%) and savings (W/kg)."""
+    from .grid import standard_grid
+    from .opensim_simulate import load_opensim_trial, simulate_opensim_trial
+    from .simulate import simulate_trial
+
+    files = ExampleFiles.from_dir(data_dir or default_example_dir())
+    osm = OpenSimModel(files.model)
+    ot = load_opensim_trial(osm, files.ik, files.id, start_s=CYCLE_S[0], end_s=CYCLE_S[1], n_frames=n_frames)
+    configs = standard_grid(None)
+    t0 = time.perf_counter()
+    res_os = simulate_opensim_trial(ot, configs, model=osm)
+    t1 = time.perf_counter()
+    res_my = simulate_trial(ot.trial, configs)
+    t2 = time.perf_counter()
+    base_os = res_os.scalars[0]["metabolic_w_per_kg"]
+    base_my = res_my.scalars[0]["metabolic_w_per_kg"]
+    rows = []
+    for c, s_os, s_my in zip(configs, res_os.scalars, res_my.scalars):
+        rows.append({"device": c.device, "label": c.label, "hip_limit_nm": c.hip_limit_nm,
+                     "knee_limit_nm": c.knee_limit_nm,
+                     "opensim_w_per_kg": s_os["metabolic_w_per_kg"], "myoleg_w_per_kg": s_my["metabolic_w_per_kg"],
+                     "opensim_reduction_pct": 100 * (base_os - s_os["metabolic_w_per_kg"]) / base_os,
+                     "myoleg_reduction_pct": 100 * (base_my - s_my["metabolic_w_per_kg"]) / base_my,
+                     "opensim_saving_w_per_kg": base_os - s_os["metabolic_w_per_kg"],
+                     "myoleg_saving_w_per_kg": base_my - s_my["metabolic_w_per_kg"],
+                     "opensim_status": s_os["status"], "myoleg_status": s_my["status"]})
+    return {"unassisted_w_per_kg": {"opensim": base_os, "myoleg": base_my}, "rows": rows,
+            "time_s": {"opensim_grid": t1 - t0, "myoleg_grid": t2 - t1}, "frames": n_frames,
+            "configurations": len(configs)}
