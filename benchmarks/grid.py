@@ -20,10 +20,11 @@ from exopareto.solver import build
 from exopareto.solver.grid import UNASSISTED, Configuration, standard_grid
 from exopareto.solver.simulate import SolverOptions, simulate_trial
 
-#: OpenSim CMC on one gait cycle of the 3-D 80-muscle model: "minutes per cycle" (SPEC §3 / issue).
-#: OpenSim is not installable here, so this is NOT measured and we found no published timing for this
-#: exact setup; 300 s is an assumed round figure for the ratio only (override with --cmc-seconds).
-CMC_SECONDS_PER_CYCLE = 300.0
+#: OpenSim CMC on one gait cycle, MEASURED by `python benchmarks/opensim_compare.py --cmc` (OpenSim 4.6,
+#: Gait10dof18musc: 10 DOF, 18 muscles, 1.235 s cycle): 187 CPU-s on this 2-core machine (README of
+#: the example: about 100 CPU-s). The 3-D 80-muscle model of the study is slower, so the ratio is a
+#: lower bound (override with --cmc-seconds).
+CMC_SECONDS_PER_CYCLE = 187.0
 
 
 def main() -> int:
@@ -32,7 +33,7 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=500)
     ap.add_argument("--db", type=Path)
     ap.add_argument("--cmc-seconds", type=float, default=CMC_SECONDS_PER_CYCLE,
-                    help="assumed OpenSim CMC time per gait cycle, s (not measured here)")
+                    help="OpenSim CMC time per gait cycle, s (default: measured, Gait10dof18musc)")
     args = ap.parse_args()
     opts = SolverOptions(n_frames=args.frames)
     db = args.db or Path(tempfile.mkdtemp()) / "bench.duckdb"
@@ -61,8 +62,8 @@ def main() -> int:
     print(f"peak RSS             {self_kb / 1024:8.0f} MiB (main), {child_kb / 1024:.0f} MiB (largest worker)")
     print(f"one simulation       {one * 1000:8.1f} ms  (trial {trial.subject_id}/{trial.trial}, mono Cb, "
           f"{opts.n_frames} frames, geometry included)")
-    print(f"vs OpenSim CMC       {args.cmc_seconds / one:8.0f}× faster than an assumed {args.cmc_seconds:.0f} s "
-          f"per cycle (not measured)")
+    print(f"vs OpenSim CMC       {args.cmc_seconds / one:8.0f}× faster than {args.cmc_seconds:.0f} s per cycle "
+          f"(CMC measured on Gait10dof18musc, benchmarks/opensim_compare.py --cmc)")
     print(f"status counts        {summary['status_counts']}")
     print(f"store                {db} ({Path(db).stat().st_size / 2**20:.1f} MiB)")
     return 0

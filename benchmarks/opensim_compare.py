@@ -80,6 +80,7 @@ def main(argv=None) -> int:
         "frames": d["frames"],
         "opensim_so_s": t["opensim_so"], "opensim_so_cpu_s": d["opensim_so"]["cpu_s"],
         "exopareto_end_to_end_s": t["exopareto"], "exopareto_solve_s": t["exopareto_solve"],
+        "exopareto_end_to_end_cpu_s": d["exopareto_cpu_s"],
         "exopareto_split_s": d["timing_split_s"],
         "ratio_end_to_end": t["opensim_so"] / t["exopareto"],
         "ratio_solve": t["opensim_so"] / t["exopareto_solve"],
@@ -90,6 +91,7 @@ def main(argv=None) -> int:
         out["opensim_cmc_s"] = cmc["time_s"]
         out["opensim_cmc_cpu_s"] = cmc["cpu_s"]
         out["ratio_cmc_end_to_end"] = cmc["time_s"] / t["exopareto"]
+        out["ratio_cmc_end_to_end_cpu"] = cmc["cpu_s"] / d["exopareto_cpu_s"]
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -98,11 +100,14 @@ def main(argv=None) -> int:
     if args.cmc:
         print(f"OpenSim CMC                  {out['opensim_cmc_s']:8.3f} s wall ({out['opensim_cmc_cpu_s']:.3f} CPU-s)")
     sp = out["exopareto_split_s"]
-    print(f"exopareto end to end         {out['exopareto_end_to_end_s']:8.3f} s (model+coordinates "
+    print(f"exopareto end to end         {out['exopareto_end_to_end_s']:8.3f} s wall "
+          f"({out['exopareto_end_to_end_cpu_s']:.3f} CPU-s; model+coordinates "
           f"{sp['model_and_coordinates']:.3f}, geometry {sp['geometry']:.3f}, solve {sp['solve']:.4f})")
-    print(f"ratio SO / exopareto         {out['ratio_end_to_end']:8.1f}× end to end, {out['ratio_solve']:.0f}× solve alone")
+    print(f"ratio SO / exopareto         {out['ratio_end_to_end']:8.1f}× end to end, {out['ratio_solve']:.0f}× solve alone "
+          f"(wall; CPU end to end {out['opensim_so_cpu_s'] / out['exopareto_end_to_end_cpu_s']:.1f}×)")
     if args.cmc:
-        print(f"ratio CMC / exopareto        {out['ratio_cmc_end_to_end']:8.0f}× end to end")
+        print(f"ratio CMC / exopareto        {out['ratio_cmc_end_to_end']:8.0f}× end to end (wall), "
+              f"{out['ratio_cmc_end_to_end_cpu']:.0f}× (CPU)")
     return 0
 
 

@@ -159,8 +159,8 @@ def moment_arm_section(data) -> str:
     L += ["", "Reading: the hip moment arms agree in sign and shape (r ≥ 0.99); MyoLeg's iliopsoas is "
           "1.2–1.5 cm shorter and its hamstrings 1 cm shorter at the hip. At the knee MyoLeg's hamstrings "
           "and biceps short head are 1–2 cm longer (MyoLeg's knee flexor moment arms were already noted above "
-          "the cadaver ranges, see 'Moment arms against the literature'), its vasti and rectus femoris ≈ 1 cm "
-          "shorter (the known near-extension deficit). Different models, different sources: this shows the "
+          "the cadaver ranges, see 'Moment arms against the literature'), its vasti 0.7–1 cm and rectus "
+          "femoris 0.2–0.7 cm shorter (the known near-extension deficit). Different models, different sources: this shows the "
           "spread a user inherits when switching model, not an error of either.", ""]
     return "\n".join(L)
 

@@ -225,6 +225,7 @@ def crosscheck(data_dir: str | Path | None = None, *, live: bool = True, cmc: bo
     # ---- exopareto, end to end on the same frames (model, coordinates, geometry, QP)
     best = None
     for _ in range(max(1, int(repeats))):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         model = OpenSimModel(files.model)
         q, qd = analyze_tool_coordinates(model, files.ik, t)
@@ -238,9 +239,10 @@ def crosscheck(data_dir: str | Path | None = None, *, live: bool = True, cmc: bo
                            reserve_optimal_force_nm=EXAMPLE_RESERVE_OPTIMAL_FORCE_NM,
                            min_activation=model.min_control)
         t3 = time.perf_counter()
+        cpu = time.process_time() - c0
         if best is None or t3 - t0 < best[3] - best[0]:
-            best = (t0, t1, t2, t3)
-    t0, t1, t2, t3 = best
+            best = (t0, t1, t2, t3, cpu)
+    t0, t1, t2, t3, exo_cpu = best
     act = sol.activation
     force = act * geo.active_force_n + geo.passive_force_n
 
@@ -284,6 +286,7 @@ def crosscheck(data_dir: str | Path | None = None, *, live: bool = True, cmc: bo
         "probe_time_s": probe_s,
         "qp_converged_frames": int(sol.converged.sum()),
         "timing_split_s": {"model_and_coordinates": t1 - t0, "geometry": t2 - t1, "solve": t3 - t2},
+        "exopareto_cpu_s": exo_cpu,
     }
     if live:
         d_shared = np.stack([shared_act.column(n) for n in model.muscles], axis=1) - ref_act
