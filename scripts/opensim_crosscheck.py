@@ -103,7 +103,10 @@ def crosscheck_section(data) -> str:
           f"{t['exopareto']:.3f} s (model + coordinates {sp['model_and_coordinates']:.3f}, geometry "
           f"{sp['geometry']:.3f}, QP {t['exopareto_solve']:.4f}) → **{t['opensim_so'] / t['exopareto']:.1f}×** "
           f"end to end (target ≥ 5×) and **{t['opensim_so'] / t['exopareto_solve']:.0f}×** for the solve alone "
-          "(target ≥ 100×). CMC: `python benchmarks/opensim_compare.py --cmc`.", ""]
+          "(target ≥ 100×). OpenSim CMC on the same cycle (`python benchmarks/opensim_compare.py --cmc`, "
+          "measured 2026-12-17 with the machine shared by other jobs, load ≈ 11 on 2 cores): 187 CPU-s "
+          "(690 s wall; the example's README: about 100 CPU-s) — ≈ 350× exopareto's end-to-end CPU time on "
+          "this cycle; `benchmarks/grid.py` now uses the 187 s for its CMC ratio.", ""]
 
     g = assisted_grid_comparison(data)
     u = g["unassisted_w_per_kg"]
@@ -111,28 +114,43 @@ def crosscheck_section(data) -> str:
           f"The standard grid ({g['configurations']} configurations, {g['frames']} frames) on the example's right "
           "cycle: (a) the OpenSim model, both legs' hips, knees and ankles, 18 muscles, a bilateral device on "
           "both hips and knees; (b) exopareto's MyoLeg model (29 hip/knee muscles, one leg × 2) on the same "
-          f"right-leg hip/knee angles and moments. Unassisted gross rate: OpenSim model {u['opensim']:.2f} W/kg, "
-          f"MyoLeg hip–knee {u['myoleg']:.2f} W/kg (the whole-body model includes the ankle muscles, which "
-          "the hip–knee devices cannot unload; MyoLeg has no ankle muscles at all).", "",
-          "| device | limits hip/knee (N·m) | OpenSim model: reduction % (saving W/kg) | MyoLeg hip–knee: reduction % (saving W/kg) |",
-          "|---|---|---:|---:|"]
+          f"right-leg hip/knee angles and moments. Unassisted gross rate: OpenSim model {u['opensim']:.2f} W/kg "
+          f"(σ = 0.25 MPa, the probe's; {u['opensim_sigma06']:.2f} W/kg with MyoLeg's σ = 0.6 MPa), MyoLeg "
+          f"hip–knee {u['myoleg']:.2f} W/kg. The whole-body model includes the ankle muscles; those crossing "
+          f"only the ankle ({', '.join(g['ankle_only_muscles'])}) cost "
+          f"{g['rows'][0]['opensim_ankle_only_muscles_w_per_kg']:.2f} W/kg unassisted and "
+          f"{next(r for r in g['rows'] if r['device'] == 'mono' and r['label'] == 'ideal')['opensim_ankle_only_muscles_w_per_kg']:.2f} "
+          "W/kg with the ideal device (a hip–knee device cannot unload them; the gastrocnemius, crossing the "
+          "knee, is partly unloaded).", "",
+          "| device | limits hip/knee (N·m) | OpenSim model: reduction % (saving W/kg) | same, σ = 0.6 MPa | MyoLeg hip–knee |",
+          "|---|---|---:|---:|---:|"]
     for r in g["rows"]:
         shown = r["hip_limit_nm"] is None or (r["hip_limit_nm"] in (70, 50, 30) and r["knee_limit_nm"] in (70, 50, 30))
         if r["device"] == "none" or not shown:
             continue
         lim = "ideal" if r["hip_limit_nm"] is None else f"{r['hip_limit_nm']:.0f}/{r['knee_limit_nm']:.0f}"
         L.append(f"| {r['device']} | {lim} | {r['opensim_reduction_pct']:.1f} ({r['opensim_saving_w_per_kg']:.2f}) | "
+                 f"{r['opensim_sigma06_reduction_pct']:.1f} ({r['opensim_sigma06_saving_w_per_kg']:.2f}) | "
                  f"{r['myoleg_reduction_pct']:.1f} ({r['myoleg_saving_w_per_kg']:.2f}) |")
     rows = [r for r in g["rows"] if r["device"] != "none"]
     dsave = np.array([r["opensim_saving_w_per_kg"] - r["myoleg_saving_w_per_kg"] for r in rows])
+    dsave06 = np.array([r["opensim_sigma06_saving_w_per_kg"] - r["myoleg_saving_w_per_kg"] for r in rows])
+    dred = np.array([r["opensim_reduction_pct"] - r["myoleg_reduction_pct"] for r in rows])
     from scipy import stats
 
     rho = {dev: stats.spearmanr([r["opensim_reduction_pct"] for r in rows if r["device"] == dev],
                                 [r["myoleg_reduction_pct"] for r in rows if r["device"] == dev]).statistic
            for dev in ("mono", "bi")}
-    L += ["", f"Over all {len(rows)} assisted configurations the whole-body model saves "
-          f"{dsave.mean():+.2f} W/kg more on average (range {dsave.min():+.2f} … {dsave.max():+.2f}); "
-          f"the ranking of the torque limits agrees (Spearman ρ mono {rho['mono']:.2f}, bi {rho['bi']:.2f}). "
+    dred06 = np.array([r["opensim_sigma06_reduction_pct"] - r["myoleg_reduction_pct"] for r in rows])
+    L += ["", f"Over all {len(rows)} assisted configurations, at the probe's σ the whole-body model's reduction is "
+          f"{dred.mean():+.1f} points higher than MyoLeg's (range {dred.min():+.1f} … {dred.max():+.1f}) and it saves "
+          f"{dsave.mean():+.2f} W/kg more — but that is mostly muscle mass: with the same σ = 0.6 MPa the saving is "
+          f"{dsave06.mean():+.2f} W/kg more (range {dsave06.min():+.2f} … {dsave06.max():+.2f}) and the reduction "
+          f"{dred06.mean():+.1f} points (range {dred06.min():+.1f} … {dred06.max():+.1f}): the hip–knee device "
+          "saves about the same W/kg on both models, and the ankle muscles it cannot unload dilute the relative "
+          "reduction slightly. Mono saves at least as much as bi at every limit pair on both models (the ordering "
+          "of the MyoLeg grid above is unchanged by adding the ankle). "
+          f"The ranking of the torque limits agrees (Spearman ρ mono {rho['mono']:.2f}, bi {rho['bi']:.2f}). "
           f"Grid time: OpenSim model {g['time_s']['opensim_grid']:.2f} s (geometry once per trial), MyoLeg "
           f"{g['time_s']['myoleg_grid']:.2f} s.", ""]
     return "\n".join(L)

@@ -394,10 +394,17 @@ def assisted_grid_comparison(data_dir: str | Path | None = None, n_frames: int =
     t1 = time.perf_counter()
     res_my = simulate_trial(ot.trial, configs)
     t2 = time.perf_counter()
+    # Like-for-like muscle masses: the OpenSim model with MyoLeg's σ = 0.6 MPa.
+    res_06 = simulate_opensim_trial(ot, configs, model=osm, specific_tension_pa=muscle.RAJAGOPAL2016_SPECIFIC_TENSION_PA)
     base_os = res_os.scalars[0]["metabolic_w_per_kg"]
     base_my = res_my.scalars[0]["metabolic_w_per_kg"]
+    base_06 = res_06.scalars[0]["metabolic_w_per_kg"]
+    mass = ot.trial.body_mass_kg
+    ankle_only = [i for i, row in enumerate(osm.crosses)
+                  if all(d.startswith("ankle") for d, c in zip(osm.dofs, row) if c)]
+    ankle_w = res_os.muscle_metabolic_w[:, :, ankle_only].sum(axis=2).mean(axis=1) / mass   # (c,) W/kg
     rows = []
-    for c, s_os, s_my in zip(configs, res_os.scalars, res_my.scalars):
+    for ci, (c, s_os, s_my, s_06) in enumerate(zip(configs, res_os.scalars, res_my.scalars, res_06.scalars)):
         rows.append({"device": c.device, "label": c.label, "hip_limit_nm": c.hip_limit_nm,
                      "knee_limit_nm": c.knee_limit_nm,
                      "opensim_w_per_kg": s_os["metabolic_w_per_kg"], "myoleg_w_per_kg": s_my["metabolic_w_per_kg"],
@@ -405,7 +412,11 @@ def assisted_grid_comparison(data_dir: str | Path | None = None, n_frames: int =
                      "myoleg_reduction_pct": 100 * (base_my - s_my["metabolic_w_per_kg"]) / base_my,
                      "opensim_saving_w_per_kg": base_os - s_os["metabolic_w_per_kg"],
                      "myoleg_saving_w_per_kg": base_my - s_my["metabolic_w_per_kg"],
+                     "opensim_sigma06_reduction_pct": 100 * (base_06 - s_06["metabolic_w_per_kg"]) / base_06,
+                     "opensim_sigma06_saving_w_per_kg": base_06 - s_06["metabolic_w_per_kg"],
+                     "opensim_ankle_only_muscles_w_per_kg": float(ankle_w[ci]),
                      "opensim_status": s_os["status"], "myoleg_status": s_my["status"]})
-    return {"unassisted_w_per_kg": {"opensim": base_os, "myoleg": base_my}, "rows": rows,
+    return {"unassisted_w_per_kg": {"opensim": base_os, "myoleg": base_my, "opensim_sigma06": base_06},
+            "ankle_only_muscles": [osm.muscles[i] for i in ankle_only], "rows": rows,
             "time_s": {"opensim_grid": t1 - t0, "myoleg_grid": t2 - t1}, "frames": n_frames,
             "configurations": len(configs)}

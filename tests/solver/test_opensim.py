@@ -347,3 +347,12 @@ def test_missing_model_column_is_named(model, tmp_path):
     bad = write_storage(tmp_path / "id.sto", st.time, cols, in_degrees=False)
     with pytest.raises(DataError, match="ankle_angle_l_moment"):
         load_opensim_trial(model, EXAMPLE / "IK/subject01_walk_IK.mot", bad, start_s=0.6183, end_s=1.8533)
+
+
+def test_mono_saves_at_least_bi_on_whole_body_model(grid_results):
+    """Real data: at equal limits mono ≥ bi (docs/validation.md, assisted grid on the OpenSim model)."""
+    sc = {(s["device"], s["hip_limit_nm"], s["knee_limit_nm"]): s["metabolic_w_per_kg"] for s in grid_results.scalars}
+    pairs = [(h, k) for (d, h, k) in sc if d == "mono"]
+    assert len(pairs) == 26
+    for h, k in pairs:
+        assert sc[("mono", h, k)] <= sc[("bi", h, k)] + 1e-9, (h, k)
