@@ -108,6 +108,8 @@ def opensim_module():
             "OpenSim models need the optional extra: pip install 'exopareto[opensim]' "
             f"(PyPI package opensim==4.6; import failed: {exc})") from exc
     opensim.Logger.setLevelString("error")
+    # OpenSim logs to ./opensim.log by default; write nothing into the user's working directory.
+    opensim.Logger.removeFileSink()
     return opensim
 
 
