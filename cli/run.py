@@ -23,7 +23,7 @@ def cmd_run(args) -> int:
         from exopareto.solver.opensim_simulate import simulate_opensim_trial
 
         otrial = opensim_trial(args, opts.n_frames)
-        return _print(simulate_opensim_trial(otrial, configs, opts, **_tension(args)), args)
+        return _print(simulate_opensim_trial(otrial, configs, opts, **_tension(args)), args, opts)
     if args.kinematics or args.moments:
         trial = _opensim_trial(args, opts)
     else:
@@ -39,10 +39,10 @@ def cmd_run(args) -> int:
                             f"(subjects: {' '.join(known)}; trials 1–3; conditions noload, loaded)",
                             field="--subject/--trial/--condition")
         trial = match[0]
-    return _print(simulate_trial(trial, configs, opts), args)
+    return _print(simulate_trial(trial, configs, opts), args, opts)
 
 
-def _print(res, args) -> int:
+def _print(res, args, opts) -> int:
     base, out = res.scalars[0], dict(res.scalars[-1])
     out["source"] = "exopareto"
     out["mode"] = opts.mode   # 'static' per-frame QP or 'dynamic' collocation (docs/dynamic.md)
