@@ -16,7 +16,8 @@ Store path: --db, else $EXOPARETO_DB, else ./exopareto.duckdb. Press ? in the ap
 """
 
 EPILOG = """\
---set names: any field of calculator.settings.Settings in its own unit (e.g.
+--set names: any setting of the calculator's parameter table (docs/calculator.md,
+"Settings"), in the unit of its name (e.g.
 regen_efficiency=0.5 is η = 50 %, motor_mass_kg=0.4, transmission_ratio_hip=auto,
 placement=mono_thigh, condition=loaded), and view options source=NAME, design_a=bi:Cc,
 design_b=mono:Cc, quantity=torque|power|muscle, joint=hip|knee, pareto=penalised|raw,
@@ -24,17 +25,6 @@ sort=COLUMN[:desc] (see docs/app.md).
 """
 
 DEFAULT_SNAPSHOT_SIZE = (180, 52)
-
-
-def parse_set(pairs: list[str]) -> dict[str, str]:
-    """``['a=1', 'b=x']`` → ``{'a': '1', 'b': 'x'}``; ValueError for an item without '='."""
-    out: dict[str, str] = {}
-    for item in pairs:
-        name, sep, value = item.partition("=")
-        if not sep or not name.strip():
-            raise ValueError(f"--set {item!r}: expected name=value")
-        out[name.strip()] = value.strip()
-    return out
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -82,15 +72,16 @@ async def snapshot(app, out: Path, size: tuple[int, int], keys: tuple[str, ...] 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        overrides = parse_set(args.sets)
+        from exopareto.app.overrides import apply_overrides, parse_set
         from exopareto.calculator.settings import Settings
 
-        from exopareto.app.app import ExoParetoApp, apply_overrides
-
+        overrides = parse_set(args.sets)
         apply_overrides(Settings(), overrides)  # refuse a bad --set before opening anything
     except ValueError as exc:
         print(f"exopareto: error: {exc}", file=sys.stderr)
         return 2
+    from exopareto.app.app import ExoParetoApp
+
     app = ExoParetoApp(db_path=args.db, overrides=overrides, export_dir=args.export_dir)
     if args.snapshot is not None:
         keys = tuple(k.strip() for k in args.keys.split(",") if k.strip())

@@ -4,7 +4,7 @@ For N changes (default 100) of the inputs panel (η, extra motor mass, rotor ine
 in turn, each a new valid value) it measures
 
 * input → table: from setting the field's text to the end of ``MainScreen.recompute`` (field
-  validation, ``Settings.validate``, ``calculator.core.evaluate``, table rows rebuilt, Pareto plot
+  validation, ``Settings.validate``, ``calculator.chain.run_model``, table rows rebuilt, Pareto plot
   data set), and
 * input → screen: until the end of the first screen repaint (compositor update, headless) after
   the table was updated, i.e. until the new numbers are on screen,
@@ -31,11 +31,15 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-#: (field, values cycled through) — every step changes one field to a new valid value.
+from exopareto.calculator.parameters import PARAMETERS  # noqa: E402
+
+_ETA, _I_M = PARAMETERS["regen_efficiency"], PARAMETERS["rotor_inertia_kg_m2"]
+#: (field, values cycled through, as typed) — every step changes one field to a new valid value
+#: (η up to its upper bound; the rotor inertia back to its default).
 CHANGES = (
-    ("regen_efficiency", ("10", "25", "40", "65", "0")),
+    ("regen_efficiency", ("10", "25", "40", _ETA.format(_ETA.maximum), "0")),
     ("motor_mass_kg", ("0.2", "0.5", "0.8", "0")),
-    ("rotor_inertia_kg_m2", ("0.0003", "0.0008", "0.000506")),
+    ("rotor_inertia_kg_m2", ("0.0003", "0.0008", _I_M.format(_I_M.default))),
     ("thigh_length_m", ("0.38", "0.42", "0.4")),
 )
 

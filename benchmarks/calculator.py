@@ -1,7 +1,7 @@
 """Benchmark: recompute time of the calculator for one settings change (SPEC §5: < 50 ms).
 
 Imports the reference grid (bonab2021 reference/grid.csv, read where it lies) into a temporary
-store, loads it once, then times ``calculator.core.evaluate`` over N random settings changes
+store, loads it once, then times ``calculator.chain.evaluate`` (``DesignChain.run_model`` + frame) over N random settings changes
 (condition, η, motor torque and inertia, motor mass, placement, fixed/auto ratios, thigh length)
 and prints p50/p95/max in ms.
 
@@ -25,12 +25,12 @@ sys.path[:] = [p for p in sys.path if str(Path(p or ".").resolve()) != _here]
 
 
 def random_settings(rng: np.random.Generator):
-    from exopareto.calculator.settings import MONO_PLACEMENTS, Settings
+    from exopareto.calculator.settings import MAX_REGEN_EFFICIENCY, MONO_PLACEMENTS, Settings
 
     fixed = rng.random() < 0.3
     return Settings(
         condition=str(rng.choice(["noload", "loaded"])),
-        regen_efficiency=float(rng.uniform(0.0, 0.65)),
+        regen_efficiency=float(rng.uniform(0.0, MAX_REGEN_EFFICIENCY)),
         motor_peak_torque_nm=float(rng.uniform(0.5, 5.0)),
         rotor_inertia_kg_m2=float(rng.uniform(1e-5, 1e-3)),
         motor_mass_kg=float(rng.uniform(0.0, 1.0)),
@@ -46,7 +46,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--data", default=None)
     args = ap.parse_args(argv)
-    from exopareto.calculator.core import evaluate, load_grid
+    from exopareto.calculator.chain import evaluate
+    from exopareto.calculator.grid import load_grid
     from exopareto.solver.reference_import import import_reference
 
     with tempfile.TemporaryDirectory() as tmp:

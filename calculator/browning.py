@@ -24,6 +24,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .parameters import PARAMETERS
+
+#: Defaults of the leg inertia [kg·m²] and of the variant: the parameter table's.
+_LEG_INERTIA_KG_M2 = PARAMETERS["unloaded_leg_inertia_kg_m2"].default
+_VARIANT = PARAMETERS["browning_variant"].default
+
 WAIST_MASS_COEF = 0.045      #: W/kg per kg at the waist (Browning 2007)
 THIGH_MASS_COEF = 0.075      #: W/kg per kg on the thighs
 SHANK_MASS_COEF = 0.076      #: W/kg per kg on the shanks
@@ -31,7 +37,7 @@ THIGH_INERTIA_FIT = (-0.74, 1.81)        #: MC/MC_u = a + b·I_ratio (thigh)
 SHANK_INERTIA_FIT = (0.63749, 0.40916)   #: MC/MC_u = a + b·I_ratio (shank)
 
 
-def inertia_ratio(segment_inertia_kg_m2, leg_inertia_kg_m2=2.52):
+def inertia_ratio(segment_inertia_kg_m2, leg_inertia_kg_m2=_LEG_INERTIA_KG_M2):
     """I_ratio = (I_segment + I_leg)/I_leg (dimensionless)."""
     return (np.asarray(segment_inertia_kg_m2, float) + leg_inertia_kg_m2) / leg_inertia_kg_m2
 
@@ -58,7 +64,7 @@ def delta_mc_waist_w_per_kg(waist_mass_kg):
 
 
 def delta_mc_thigh_w_per_kg(thigh_mass_kg, thigh_inertia_kg_m2, mc_unassisted_w_per_kg,
-                            leg_inertia_kg_m2=2.52, variant="anchored"):
+                            leg_inertia_kg_m2=_LEG_INERTIA_KG_M2, variant=_VARIANT):
     """ΔMC_thigh (W/kg) from thigh mass (kg, both sides) and inertia about the hip (both sides)."""
     ir = inertia_ratio(thigh_inertia_kg_m2, leg_inertia_kg_m2)
     return (THIGH_MASS_COEF * np.asarray(thigh_mass_kg, float)
@@ -66,7 +72,7 @@ def delta_mc_thigh_w_per_kg(thigh_mass_kg, thigh_inertia_kg_m2, mc_unassisted_w_
 
 
 def delta_mc_shank_w_per_kg(shank_mass_kg, shank_inertia_kg_m2, mc_unassisted_w_per_kg,
-                            leg_inertia_kg_m2=2.52, variant="anchored"):
+                            leg_inertia_kg_m2=_LEG_INERTIA_KG_M2, variant=_VARIANT):
     """ΔMC_shank (W/kg) from shank mass (kg, both sides) and inertia about the hip (both sides)."""
     ir = inertia_ratio(shank_inertia_kg_m2, leg_inertia_kg_m2)
     return (SHANK_MASS_COEF * np.asarray(shank_mass_kg, float)

@@ -14,7 +14,8 @@ def power_with_regeneration_w_per_kg(abs_power_w_per_kg, neg_power_w_per_kg, eta
     """Power consumption of one actuator with regeneration: mean|P| − η·p⁻ (SPEC §5).
 
     ``abs_power_w_per_kg``: average absolute power mean|P|; ``neg_power_w_per_kg``: mean negative
-    (regenerable) power p⁻ as a positive number; ``eta``: regeneration efficiency η ∈ [0, 0.65].
+    (regenerable) power p⁻ as a positive number; ``eta``: regeneration efficiency η (fraction; bounds: ``regen_efficiency`` of the parameter
+    table).
     """
     return np.asarray(abs_power_w_per_kg, float) - eta * np.asarray(neg_power_w_per_kg, float)
 

@@ -1,4 +1,4 @@
-"""`solver report`: the design study's tables from a store (SPEC §5; docs/calculator.md).
+"""`solver report`: the design study's tables from a store (docs/calculator.md, "`solver report`").
 
 For each condition: (1) ideal devices — hip, knee and total average absolute power, maximum
 positive power and metabolic reduction, mean ± SD over trials; (2) the torque-limited
@@ -12,14 +12,14 @@ designs without and with regeneration.
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 import polars as pl
 
-from .core import Grid, evaluate, load_grid
-from .settings import Settings
+from .chain import evaluate
+from .grid import Grid, parse_design
+from .settings import MAX_REGEN_EFFICIENCY, Settings
 from .study import LABEL_LEGEND
 
 DEFAULT_DESIGNS = ("mono:Cb", "bi:Ec")
@@ -34,14 +34,6 @@ def _range(values) -> dict:
     if v.size == 0:
         return {"min": None, "max": None, "n": 0}
     return {"min": float(v.min()), "max": float(v.max()), "n": int(v.size)}
-
-
-def parse_design(text: str) -> tuple[str, str]:
-    """'mono:Cb' → ('mono', 'Cb'); raises ValueError naming the field."""
-    dev, sep, label = text.partition(":")
-    if not sep or dev not in ("mono", "bi") or not label:
-        raise ValueError(f"design: {text!r} is not DEVICE:LABEL with DEVICE mono or bi (e.g. mono:Cb)")
-    return dev, label
 
 
 def condition_report(grid: Grid, base: Settings, eta_max: float, designs: list[tuple[str, str]]) -> dict:
@@ -108,14 +100,19 @@ def condition_report(grid: Grid, base: Settings, eta_max: float, designs: list[t
                          "maf_regen_w_per_kg": _f(r1["maf_regen_w_per_kg"][0]),
                          "maf_regen_w_per_kg_sd": _f(r1["maf_regen_w_per_kg_sd"][0]),
                          "pos_power_w_per_kg_mean": _f(r0["pos_power_w_per_kg_mean"][0]),
-                         "regen_power_w_per_kg_mean": _f(r0["regen_power_w_per_kg_mean"][0])})
+                         "neg_power_w_per_kg_mean": _f(r0["neg_power_w_per_kg_mean"][0])})
     out["maf"] = maf_rows
     return out
 
 
-def build_report(grid: Grid, base: Settings, eta_max: float = 0.65, conditions=("noload", "loaded"),
+def build_report(grid: Grid, base: Settings, eta_max: float | None = None, conditions=("noload", "loaded"),
                  designs=DEFAULT_DESIGNS) -> dict:
-    """The whole report (JSON-able dict; see docs/calculator.md for the keys)."""
+    """The whole report (JSON-able dict; see docs/calculator.md for the keys).
+
+    ``eta_max`` (fraction) defaults to the upper bound of ``regen_efficiency`` in the parameter
+    table.
+    """
+    eta_max = MAX_REGEN_EFFICIENCY if eta_max is None else eta_max
     parsed = [parse_design(d) if isinstance(d, str) else tuple(d) for d in designs]
     base.replace(regen_efficiency=eta_max)  # validates eta_max
     conds = [c for c in conditions if c in grid.conditions]

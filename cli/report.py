@@ -1,7 +1,9 @@
 """`solver report`: the design study's tables from a store (docs/calculator.md).
 
-Thin: parses flags into :class:`~exopareto.calculator.settings.Settings` and calls
-:mod:`exopareto.calculator.report`.
+Thin: the settings flags are generated from the calculator's parameter table
+(:data:`exopareto.calculator.parameters.PARAMETERS`, column ``cli_flag``; every other setting with
+``--set NAME=VALUE``), parsed by the table's own parser into
+:class:`~exopareto.calculator.settings.Settings`, then :mod:`exopareto.calculator.report` is called.
 """
 
 from __future__ import annotations
@@ -9,26 +11,59 @@ from __future__ import annotations
 import argparse
 import json
 
+from exopareto.calculator.parameters import PARAMETERS, Parameter, parameter
+from exopareto.calculator.report import DEFAULT_DESIGNS
 from exopareto.calculator.settings import Settings
+
+#: Settings the report sets itself (``--condition``; η is swept from 0 to ``--eta``).
+REPORT_OWN = ("condition", "regen_efficiency")
+
+
+def flag_dest(p: Parameter) -> str:
+    """argparse destination of a parameter's flag ('--motor-torque' → 'motor_torque')."""
+    return p.cli_flag[2:].replace("-", "_")
+
+
+def _parser_type(p: Parameter):
+    def parse(text: str) -> object:
+        try:
+            return p.parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    parse.__name__ = p.name
+    return parse
+
+
+def _set_pair(text: str) -> tuple[str, object]:
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"--set {text!r}: expected NAME=VALUE")
+    if name in REPORT_OWN:
+        raise argparse.ArgumentTypeError(f"--set {name}: set by the report itself "
+                                         "(use --condition / --eta)")
+    try:
+        return name, parameter(name).parse(value.strip())
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def settings_from_args(args: argparse.Namespace, condition: str = "noload") -> Settings:
     """Settings from the report's command-line flags (unset flags keep the defaults)."""
-    kw = {"condition": condition}
-    for flag, name in (("motor_torque", "motor_peak_torque_nm"), ("rotor_inertia", "rotor_inertia_kg_m2"),
-                       ("motor_mass", "motor_mass_kg"), ("placement", "placement"),
-                       ("ratio_hip", "transmission_ratio_hip"), ("ratio_knee", "transmission_ratio_knee"),
-                       ("thigh_length", "thigh_length_m"), ("browning", "browning_variant")):
-        v = getattr(args, flag, None)
-        if v is not None:
-            kw[name] = v
+    kw: dict[str, object] = dict(getattr(args, "sets", None) or [])
+    for p in PARAMETERS.values():
+        if p.cli_flag and p.name not in REPORT_OWN:
+            v = getattr(args, flag_dest(p), None)
+            if v is not None:
+                kw[p.name] = v
+    kw["condition"] = condition
     return Settings(**kw).validate()
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
     """`solver report`: build the report from a store and print it (text or JSON)."""
-    from exopareto.calculator.core import load_grid
-    from exopareto.calculator.report import DEFAULT_DESIGNS, build_report, format_report
+    from exopareto.calculator.grid import load_grid
+    from exopareto.calculator.report import build_report, format_report
     from exopareto.store import default_db_path
 
     db = args.db or default_db_path()
@@ -54,27 +89,29 @@ def register(subparsers) -> None:
     r.set_defaults(func=_cmd_report)
 
 
-
-
 def add_report_arguments(r: argparse.ArgumentParser) -> None:
-    """Report options (the flags of `solver report`)."""
+    """Report options (the flags of `solver report`); settings flags from the parameter table."""
+    eta = PARAMETERS["regen_efficiency"]
     r.add_argument("--db", default=None, help="store file (default: $EXOPARETO_DB or ./exopareto.duckdb)")
     r.add_argument("--source", default="exopareto", help="source: exopareto | reference (default exopareto)")
-    r.add_argument("--condition", choices=("noload", "loaded", "both"), default="both",
+    r.add_argument("--condition", choices=PARAMETERS["condition"].choices + ("both",), default="both",
                    help="condition(s) to report (default both)")
-    r.add_argument("--eta", type=float, default=0.65,
-                   help="maximum regeneration efficiency η of the regeneration range, and the η used "
-                        "for the non-dominated designs and MAF with regeneration (default 0.65)")
-    r.add_argument("--motor-torque", type=float, default=None, help="motor peak torque T_m, N·m (default 2)")
-    r.add_argument("--rotor-inertia", type=float, default=None, help="rotor inertia I_m, kg·m² (default 5.06e-4)")
-    r.add_argument("--motor-mass", type=float, default=None, help="extra mass per motor, kg (default 0)")
-    r.add_argument("--placement", choices=("mono_knee", "mono_thigh", "mono_shank"), default=None,
-                   help="mono-articular knee-unit placement (default mono_knee)")
-    r.add_argument("--ratio-hip", type=float, default=None, help="fixed hip transmission ratio (default T_limit/T_m)")
-    r.add_argument("--ratio-knee", type=float, default=None, help="fixed knee transmission ratio")
-    r.add_argument("--thigh-length", type=float, default=None, help="thigh length l_thigh, m (default 0.40)")
-    r.add_argument("--browning", choices=("anchored", "verbatim"), default=None,
-                   help="Browning penalty variant (default anchored; see docs/calculator.md)")
+    r.add_argument("--eta", type=float, default=eta.maximum,
+                   help="maximum regeneration efficiency η (fraction) of the regeneration range, and "
+                        "the η used for the non-dominated designs and MAF with regeneration "
+                        f"(default {eta.maximum:g}, the upper bound of regen_efficiency; checked "
+                        "by Settings.validate)")
+    for p in PARAMETERS.values():
+        if not p.cli_flag or p.name in REPORT_OWN:
+            continue
+        extra = {"choices": p.choices, "metavar": "{" + ",".join(p.choices) + "}"} if p.kind == "choice" else {}
+        r.add_argument(p.cli_flag, dest=flag_dest(p), type=_parser_type(p), default=None,
+                       help=f"{p.name}: {p.describe()}", **extra)
+    r.add_argument("--set", dest="sets", action="append", type=_set_pair, default=[], metavar="NAME=VALUE",
+                   help="any other setting, in the unit of its name (repeatable), e.g. "
+                        "--set unloaded_leg_inertia_kg_m2=2.0 --set bi_waist_mass_kg=5 "
+                        "(names: docs/calculator.md, Settings)")
     r.add_argument("--design", action="append", default=None, metavar="DEVICE:LABEL",
-                   help="design whose MAF to report, e.g. mono:Cb (repeatable; default mono:Cb bi:Ec)")
+                   help="design whose MAF to report, e.g. mono:Cb "
+                        f"(repeatable; default {' '.join(DEFAULT_DESIGNS)})")
     r.add_argument("--json", action="store_true", help="print JSON (keys in docs/calculator.md)")

@@ -8,84 +8,16 @@ click on a header sorts by that column (again: reverse).
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from typing import Callable
-
 import polars as pl
 from rich.text import Text
 from textual.binding import Binding
 from textual.widgets import DataTable
 
 from exopareto.app.messages import DesignChosen
+from exopareto.app.table_columns import (  # noqa: F401 - re-exported for the app and tests
+    ALL_FRONT_MARK, COLUMN_BY_KEY, COLUMNS, DESIGN_STYLE, FRONT_STYLE, NEEDED, SORTABLE, Column,
+    _cell, row_key)
 
-
-def _num(decimals: int) -> Callable[[object], str]:
-    def fmt(v: object) -> str:
-        if v is None or (isinstance(v, float) and math.isnan(v)):
-            return "–"
-        return f"{float(v):.{decimals}f}"
-    return fmt
-
-
-def _limit(v: object) -> str:
-    """Torque limit in N·m; NULL in the store means unlimited."""
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "∞"
-    return f"{float(v):.0f}"
-
-
-@dataclass(frozen=True)
-class Column:
-    key: str          # DataTable column key
-    header: str       # shown header (units in it)
-    value: str        # column of the evaluate() frame holding the number (used to sort)
-    fmt: Callable[[object], str]
-    sd: str | None = None  # column with the SD over trials, shown as "mean±sd"
-    width: int | None = None
-
-
-#: Displayed columns, in order. ``value`` names columns of ``calculator.core.evaluate``.
-COLUMNS: tuple[Column, ...] = (
-    Column("mark", "★", "front", lambda v: "", width=2),
-    Column("device", "Device", "device", str, width=6),
-    Column("label", "Label", "label", str, width=6),
-    Column("hip_limit", "Hip N·m", "hip_limit_nm", _limit),
-    Column("knee_limit", "Knee N·m", "knee_limit_nm", _limit),
-    Column("reduction", "Red %", "reduction_pct_mean", _num(1), sd="reduction_pct_sd"),
-    Column("reduction_pen", "Red+pen %", "reduction_penalised_pct_mean", _num(1),
-           sd="reduction_penalised_pct_sd"),
-    Column("power", "P W/kg", "power_w_per_kg_mean", _num(2), sd="power_w_per_kg_sd"),
-    Column("power_regen", "P regen W/kg", "power_regen_w_per_kg_mean", _num(2),
-           sd="power_regen_w_per_kg_sd"),
-    Column("maf", "MAF", "maf_w_per_kg", _num(2)),
-    Column("maf_regen", "MAF regen", "maf_regen_w_per_kg", _num(2)),
-    Column("n_hip", "N hip", "transmission_hip", _num(1)),
-    Column("n_knee", "N knee", "transmission_knee", _num(1)),
-)
-COLUMN_BY_KEY = {c.key: c for c in COLUMNS}
-#: evaluate() columns the table reads.
-NEEDED = tuple(dict.fromkeys(["device", "label", "front", "front_all"]
-                             + [c.value for c in COLUMNS] + [c.sd for c in COLUMNS if c.sd]))
-#: Columns ``s`` cycles through (natural order first, then these).
-SORTABLE = tuple(c.key for c in COLUMNS if c.key != "mark")
-
-FRONT_STYLE = "bold #f5c211"      # non-dominated within its device
-ALL_FRONT_MARK = "◆"              # also non-dominated across both devices
-DESIGN_STYLE = {"A": "bold reverse #3daee9", "B": "bold reverse #e95420"}
-
-
-def row_key(device: str, label: str) -> str:
-    return f"{device}/{label}"
-
-
-def _cell(col: Column, row: dict) -> str:
-    text = col.fmt(row.get(col.value))
-    if col.sd is not None and text != "–":
-        sd = row.get(col.sd)
-        if sd is not None and not (isinstance(sd, float) and math.isnan(sd)):
-            text = f"{text}±{col.fmt(sd)}"
-    return text
 
 
 class ConfigTable(DataTable):

@@ -8,11 +8,13 @@ from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Markdown
 
-HELP_MARKDOWN = """\
+from exopareto.calculator.parameters import PARAMETERS, PLACEMENT_FIELDS, group_parameters
+
+_HELP = """\
 # exopareto — hip–knee exoskeleton design calculator
 
 Every change of an input recomputes the table, the Pareto plot and the profile comparison at
-once from the stored grid (`calculator.core.evaluate`; the solver is never re-run).
+once from the stored grid (`calculator.chain.DesignChain`; the solver is never re-run).
 
 ## Keys
 
@@ -32,19 +34,7 @@ once from the stored grid (`calculator.core.evaluate`; the solver is never re-ru
 | `?` | this help; `Esc` closes it |
 | `q` / `ctrl+q` | quit |
 
-## Inputs (units)
-
-* **Condition**: walking without load, or with the backpack.
-* **Grid source**: which stored grid to use (`exopareto` = our solver, `reference` = imported).
-* **Motor peak torque** T_m (N·m, > 0), **rotor inertia** I_m (kg·m²), **extra motor mass**
-  (kg per motor, added to the segment carrying it).
-* **Transmission ratio** N per actuator: `auto` = T_limit / T_m, or a fixed number (> 0).
-  Reflected inertia I_m·N².
-* **Regeneration efficiency** η in % (0–65): power consumption = mean|P| − η·p⁻.
-* **Thigh length** (m) and **unloaded leg inertia** I_leg (kg·m², > 0) of the Browning penalty.
-* **Placement** of the mono-articular knee unit (knee, thigh, shank) and the unit masses and
-  centre-of-mass distances of every placement row (kg and m, per side; both sides count).
-
+{inputs}
 Values that do not parse or are out of range are refused in the field (red, with the reason);
 the last valid results stay on screen.
 
@@ -65,6 +55,26 @@ are mean±SD over trials.
   ISw, MSw, TSw); below, the RMSE between A and B (mean±SD over trials) over the cycle and per
   phase, and the peak-to-peak difference B−A.
 """
+
+
+def inputs_markdown() -> str:
+    """The "Inputs" section, generated from the calculator's parameter table (labels, help,
+    bounds in the units the fields are typed in)."""
+    lines = ["## Inputs (units)", "",
+             "* **Grid source**: which stored grid to use (`exopareto` = our solver, `reference` = imported)."]
+    for p in group_parameters("main"):
+        bounds = "" if p.kind == "choice" else f" ({p.bounds_text(p.display_scale)}"
+        bounds += "" if p.kind != "auto_float" else ", or `auto`"
+        bounds += ")" if bounds else ""
+        lines.append(f"* **{p.label}**{bounds}: {p.help}.")
+    units = ", ".join(f"{label}" for _s, _u, label, _h in PLACEMENT_FIELDS)
+    bound = PARAMETERS[f"bi_{PLACEMENT_FIELDS[0][0]}"].bounds_text()
+    lines.append(f"* **Placement rows** (bi and each mono placement, per side; both sides count): "
+                 f"{units} ({bound}).")
+    return "\n".join(lines) + "\n\n"
+
+
+HELP_MARKDOWN = _HELP.replace("{inputs}\n", inputs_markdown())
 
 
 class HelpScreen(ModalScreen):

@@ -1,20 +1,21 @@
 """The inputs panel: every field of ``calculator.settings.Settings`` plus the grid source.
 
-Each numeric field is an :class:`~textual.widgets.Input` with validators; a value that parses and
-passes them is posted as :class:`app.messages.SettingEdited` (the app then runs
+The fields are generated from the calculator's parameter table
+(:data:`exopareto.calculator.parameters.PARAMETERS`): label, display unit, bounds and parser come
+from each row, so nothing here repeats a default or a bound. Each numeric field is an
+:class:`~textual.widgets.Input` whose validator runs the row's parser
+(:meth:`~exopareto.calculator.parameters.Parameter.parse` with ``display=True``); a value that
+parses and passes it is posted as :class:`app.messages.SettingEdited` (the app then runs
 ``Settings.validate()`` and may still refuse it through :meth:`InputsPanel.refuse`); text that does
 not parse is posted as :class:`app.messages.InputRefused` and shown under the field, and the last
 valid value keeps driving the results. Choice fields are :class:`~textual.widgets.Select`.
 
-Units as typed: η in percent (0–65 %, stored as a fraction), everything else in the unit of the
-``Settings`` field name (kg, m, N·m, kg·m²); transmission ratios accept ``auto`` (or an empty
-field) for N = T_limit / T_m.
+Units as typed: the row's display unit (η in percent, stored as a fraction), everything else in
+the unit of the ``Settings`` field name (kg, m, N·m, kg·m²); transmission ratios accept ``auto``
+(or an empty field) for N = T_limit / T_m.
 """
 
 from __future__ import annotations
-
-import math
-from dataclasses import dataclass
 
 from textual.app import ComposeResult
 from textual.containers import VerticalScroll
@@ -22,56 +23,27 @@ from textual.validation import ValidationResult, Validator
 from textual.widgets import Collapsible, Input, Label, Select, Static
 
 from exopareto.app.messages import InputRefused, SettingEdited, SourceChosen
+from exopareto.calculator.parameters import PARAMETERS, PLACEMENT_ROWS, Parameter, group_parameters
 
-AUTO_WORDS = ("", "auto")
-
-
-@dataclass(frozen=True)
-class FieldSpec:
-    """How one ``Settings`` field is shown and parsed."""
-
-    name: str               # Settings field
-    label: str              # shown label, with unit
-    kind: str = "float"     # 'float' | 'ratio' (auto or > 0) | 'percent' (shown ×100)
-    minimum: float = 0.0
-    maximum: float | None = None
-    strictly_positive: bool = False
-    help: str = ""
+#: How one ``Settings`` field is shown and parsed: its row of the parameter table.
+FieldSpec = Parameter
 
 
-def parse_field(spec: FieldSpec, text: str) -> object:
-    """Parse the text of field ``spec`` into the ``Settings`` value; ValueError names the field."""
-    t = text.strip().lower().replace(",", ".")
-    if spec.kind == "ratio" and t in AUTO_WORDS:
-        return None
-    try:
-        v = float(t)
-    except ValueError:
-        expect = "a number or 'auto'" if spec.kind == "ratio" else "a number"
-        raise ValueError(f"{spec.label}: {text!r} is not {expect}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{spec.label}: {text!r} is not finite")
-    if spec.strictly_positive and v <= 0:
-        raise ValueError(f"{spec.label}: must be > 0 (got {v:g})")
-    if v < spec.minimum:
-        raise ValueError(f"{spec.label}: must be ≥ {spec.minimum:g} (got {v:g})")
-    if spec.maximum is not None and v > spec.maximum:
-        raise ValueError(f"{spec.label}: must be ≤ {spec.maximum:g} (got {v:g})")
-    return v / 100.0 if spec.kind == "percent" else v
+def parse_field(spec: Parameter, text: str) -> object:
+    """Parse the text of field ``spec`` (display units) into the ``Settings`` value; ValueError
+    starts with the field's label."""
+    return spec.parse(text, display=True)
 
 
-def format_field(spec: FieldSpec, value: object) -> str:
+def format_field(spec: Parameter, value: object) -> str:
     """Text shown in the field for ``Settings`` value ``value``."""
-    if value is None:
-        return "auto"
-    v = float(value) * (100.0 if spec.kind == "percent" else 1.0)
-    return f"{v:.6g}"
+    return spec.format(value, display=True)
 
 
 class FieldValidator(Validator):
     """Textual validator running :func:`parse_field` (so the message names the field)."""
 
-    def __init__(self, spec: FieldSpec) -> None:
+    def __init__(self, spec: Parameter) -> None:
         super().__init__()
         self.spec = spec
 
@@ -83,44 +55,23 @@ class FieldValidator(Validator):
         return self.success()
 
 
-def _placement_fields(row: str, title: str) -> tuple[FieldSpec, ...]:
-    return (
-        FieldSpec(f"{row}_waist_mass_kg", f"{title}Waist mass kg"),
-        FieldSpec(f"{row}_thigh_mass_kg", f"{title}Thigh mass kg"),
-        FieldSpec(f"{row}_thigh_com_m", f"{title}Thigh CoM below hip m"),
-        FieldSpec(f"{row}_shank_mass_kg", f"{title}Shank mass kg"),
-        FieldSpec(f"{row}_shank_com_below_knee_m", f"{title}Shank CoM below knee m"),
-    )
-
-
-#: Main fields, in panel order (SPEC §5 inputs).
-MAIN_FIELDS: tuple[FieldSpec, ...] = (
-    FieldSpec("motor_peak_torque_nm", "Motor peak torque N·m", strictly_positive=True),
-    FieldSpec("rotor_inertia_kg_m2", "Rotor inertia kg·m²"),
-    FieldSpec("motor_mass_kg", "Extra motor mass kg/motor"),
-    FieldSpec("transmission_ratio_hip", "Transmission N hip (auto)", kind="ratio",
-              strictly_positive=True),
-    FieldSpec("transmission_ratio_knee", "Transmission N knee (auto)", kind="ratio",
-              strictly_positive=True),
-    FieldSpec("regen_efficiency", "Regeneration η %", kind="percent", maximum=65.0),
-    FieldSpec("thigh_length_m", "Thigh (leg) length m"),
-    FieldSpec("unloaded_leg_inertia_kg_m2", "Unloaded leg inertia kg·m²", strictly_positive=True),
-)
-PLACEMENT_GROUPS: tuple[tuple[str, str, tuple[FieldSpec, ...]], ...] = (
-    ("mono_knee", "Mono, unit at knee", _placement_fields("mono_knee", "")),
-    ("mono_thigh", "Mono, unit on thigh", _placement_fields("mono_thigh", "")),
-    ("mono_shank", "Mono, unit on shank", _placement_fields("mono_shank", "")),
-    ("bi", "Bi-articular", _placement_fields("bi", "")),
-)
-ALL_FIELDS: dict[str, FieldSpec] = {f.name: f for f in MAIN_FIELDS}
+#: Choice fields (Select widgets), in table order; ``condition`` is shown first, with the source.
+SELECT_FIELDS: tuple[str, ...] = tuple(n for n, p in PARAMETERS.items() if p.kind == "choice")
+#: Main numeric fields, in panel (= table) order.
+MAIN_FIELDS: tuple[Parameter, ...] = tuple(p for p in group_parameters("main") if p.kind != "choice")
+#: Order of the placement groups in the panel: the mono rows, then bi.
+PLACEMENT_ORDER = tuple(r for r in PLACEMENT_ROWS if r != "bi") + ("bi",)
+PLACEMENT_GROUPS: tuple[tuple[str, str, tuple[Parameter, ...]], ...] = tuple(
+    (row, PLACEMENT_ROWS[row][1], group_parameters(row)) for row in PLACEMENT_ORDER)
+ALL_FIELDS: dict[str, Parameter] = {f.name: f for f in MAIN_FIELDS}
 for _row, _title, _fields in PLACEMENT_GROUPS:
     ALL_FIELDS.update({f.name: f for f in _fields})
 
-CONDITION_OPTIONS = (("no load", "noload"), ("loaded (backpack)", "loaded"))
-PLACEMENT_OPTIONS = (("knee unit at the knee", "mono_knee"), ("knee unit on the thigh", "mono_thigh"),
-                     ("knee unit on the shank", "mono_shank"))
-BROWNING_OPTIONS = (("anchored", "anchored"), ("verbatim", "verbatim"))
-SELECT_FIELDS = ("condition", "placement", "browning_variant")
+
+def select_options(name: str) -> tuple[tuple[str, str], ...]:
+    """(shown text, value) of each choice of a choice field."""
+    p = PARAMETERS[name]
+    return tuple(zip(p.choice_labels, p.choices))
 
 
 def input_id(field: str) -> str:
@@ -148,21 +99,21 @@ class InputsPanel(VerticalScroll):
                     compact=True)
         yield Static("", classes="field-error", id=f"err-{spec.name.replace('_', '-')}")
 
+    def _select(self, name: str) -> ComposeResult:
+        yield Label(PARAMETERS[name].label, classes="field-label")
+        yield Select(select_options(name), value=getattr(self._settings, name), allow_blank=False,
+                     id=f"sel-{name.replace('_', '-')}", compact=True)
+
     def compose(self) -> ComposeResult:
-        yield Label("Condition", classes="field-label")
-        yield Select(CONDITION_OPTIONS, value=self._settings.condition, allow_blank=False,
-                     id="sel-condition", compact=True)
+        yield from self._select("condition")
         yield Label("Grid source", classes="field-label")
         yield Select([(s, s) for s in self._sources], value=self._source, allow_blank=False,
                      id="sel-source", compact=True)
         for spec in MAIN_FIELDS:
             yield from self._field(spec)
-        yield Label("Mono knee-unit placement", classes="field-label")
-        yield Select(PLACEMENT_OPTIONS, value=self._settings.placement, allow_blank=False,
-                     id="sel-placement", compact=True)
-        yield Label("Browning inertia model", classes="field-label")
-        yield Select(BROWNING_OPTIONS, value=self._settings.browning_variant, allow_blank=False,
-                     id="sel-browning-variant", compact=True)
+        for name in SELECT_FIELDS:
+            if name != "condition":
+                yield from self._select(name)
         for row, title, fields in PLACEMENT_GROUPS:
             with Collapsible(title=f"{title}, per side", collapsed=row != self._settings.placement,
                              id=f"group-{row.replace('_', '-')}"):

@@ -7,28 +7,11 @@ from ``calculator.phases``); ``t`` / ``j`` on the app switch quantity (torque/po
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Sequence
 
 from textual_plotext import PlotextPlot
 
-DESIGN_COLORS = {"A": "blue+", "B": "red+", "joint": "gray"}
-
-
-@dataclass(frozen=True)
-class Curve:
-    name: str
-    gait_pct: Sequence[float]
-    values: Sequence[float]
-    color: str
-
-
-@dataclass(frozen=True)
-class PhaseBand:
-    short: str          # e.g. 'LR'
-    start_pct: float
-    end_pct: float
-
+from exopareto.app.profile_view import DESIGN_COLORS, Curve, PhaseBand  # noqa: F401 - re-exported
 
 class ProfilePlot(PlotextPlot):
     """Two designs' actuator profiles over the gait cycle (%)."""

@@ -2,12 +2,10 @@
 
 Shows what is wrong and the command that would build the store; ``r`` re-checks (a store being
 rebuilt is re-checked every few seconds by itself), ``q`` quits. The app decides what the problem
-is (``app.app.check_store``); this screen only shows it.
+is (:func:`exopareto.app.store_check.check_store`); this screen only shows it.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -15,17 +13,7 @@ from textual.containers import Center, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Static
 
-
-@dataclass(frozen=True)
-class StoreProblem:
-    """Why the store cannot be shown and what to run about it."""
-
-    kind: str            # 'missing' | 'empty' | 'no_schema' | 'old_schema' | 'rebuilding' | 'no_results' | 'unreadable'
-    db_path: str
-    title: str
-    detail: str
-    commands: tuple[str, ...]
-
+from exopareto.app.store_check import StoreProblem  # noqa: F401 - re-exported
 
 RECHECK_EVERY_S = 2.0  #: re-check interval while another process rebuilds the store
 

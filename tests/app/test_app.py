@@ -15,14 +15,16 @@ import duckdb
 import polars as pl
 import pytest
 
-from exopareto.app.app import ExoParetoApp, MainScreen, apply_overrides, check_store
+from exopareto.app.app import ExoParetoApp, MainScreen
+from exopareto.app.overrides import apply_overrides
+from exopareto.app.store_check import check_store
 from exopareto.app.messages import SettingEdited
 from exopareto.app.widgets.config_table import ConfigTable, row_key
 from exopareto.app.widgets.inputs_panel import input_id
 from exopareto.app.widgets.profile_plot import ProfilePlot
 from exopareto.app.widgets.rmse_table import RmseTable
 from exopareto.app.widgets.store_error_screen import StoreErrorScreen
-from exopareto.calculator import core, profiles
+from exopareto.calculator import chain, compare, grid as cgrid, profiles
 from exopareto.calculator.settings import Settings
 from exopareto import store
 from synthetic_store import build_synthetic_store
@@ -76,7 +78,7 @@ async def test_eta_change_updates_power_with_regeneration(synthetic_db):
         assert after_regen < before_regen - 0.05
         assert numbers(cell(table, "bi", "Cc", "power"))[0] == before_raw
         # the shown value is the calculator's, for the same settings
-        expect = core.evaluate(core.load_grid(synthetic_db, "exopareto"), Settings(regen_efficiency=0.5))
+        expect = chain.evaluate(cgrid.load_grid(synthetic_db, "exopareto"), Settings(regen_efficiency=0.5))
         row = expect.filter((pl.col("device") == "bi") & (pl.col("label") == "Cc"))
         assert after_regen == pytest.approx(row["power_regen_w_per_kg_mean"][0], abs=0.006)
 
@@ -102,7 +104,7 @@ async def test_condition_and_placement_change_the_results(synthetic_db):
         assert numbers(cell(main.table, "mono", "Cc", "reduction_pen"))[0] > pen_knee
         # the bi-articular device does not depend on the mono placement
         bi = main.results.filter(pl.col("device") == "bi")
-        ref = core.evaluate(main.grid, dataclasses.replace(main.settings, placement="mono_knee"))
+        ref = chain.evaluate(main.grid, dataclasses.replace(main.settings, placement="mono_knee"))
         assert bi["reduction_penalised_pct_mean"].to_list() == \
             ref.filter(pl.col("device") == "bi")["reduction_penalised_pct_mean"].to_list()
 
@@ -181,7 +183,7 @@ async def test_reference_store_has_no_profiles_message_real_data(reference_db):
         assert main.query_one("#rmse", RmseTable).message.startswith("Source 'reference' has no")
         assert main.query_one("#profile", ProfilePlot).display is False
         # the table shows the calculator's numbers for the real grid
-        expect = core.evaluate(main.grid, main.settings)
+        expect = chain.evaluate(main.grid, main.settings)
         row = expect.filter((pl.col("device") == "bi") & (pl.col("label") == "Aa"))
         assert numbers(cell(main.table, "bi", "Aa", "reduction"))[0] == pytest.approx(
             row["reduction_pct_mean"][0], abs=0.06)
@@ -492,11 +494,44 @@ async def test_header_click_sorts(synthetic_db):
 
 async def test_status_shows_paired_difference_of_designs(synthetic_db):
     """Status bar: B − A reduction as mean ± SD over per-subject means with a paired t-test
-    (calculator.core.design_difference), on the synthetic store."""
+    (calculator.compare.design_difference), on the synthetic store."""
     app = ExoParetoApp(synthetic_db, overrides={"design_a": "mono:Aa", "design_b": "bi:Ee"})
     async with app.run_test(size=(200, 48)) as pilot:
         await settle(pilot)
         status = str(app.screen.query_one("#status").render())
-        grid = core.load_grid(synthetic_db, core.list_sources(synthetic_db)[0])
-        d = core.design_difference(grid, app.screen.settings, ("mono", "Aa"), ("bi", "Ee"), "reduction_pct")
-        assert "B−A" in status and f"red. {d['diff_mean']:+.1f}±{d['diff_sd']:.1f}" in status
+        grid = cgrid.load_grid(synthetic_db, cgrid.list_sources(synthetic_db)[0])
+        result = chain.run_model(grid, app.screen.settings)
+        d = compare.design_difference(result, ("mono", "Aa"), ("bi", "Ee"), "reduction_pct")
+        assert "B−A" in status and f"red. {d.diff_mean:+.1f}±{d.diff_sd:.1f}" in status
+
+
+async def test_one_evaluation_per_update_and_difference_from_it(synthetic_db, monkeypatch):
+    """An accepted input change evaluates the grid once (the status line's B − A reads that
+    result instead of re-evaluating), on the synthetic store."""
+    from exopareto.app import session
+    from exopareto.calculator.chain import DesignChain
+
+    calls = {"run": 0, "diff": 0}
+    run, diff = DesignChain.run_model, session.design_difference
+
+    def counting_run(self):
+        calls["run"] += 1
+        return run(self)
+
+    def counting_diff(*args, **kwargs):
+        calls["diff"] += 1
+        return diff(*args, **kwargs)
+    monkeypatch.setattr(DesignChain, "run_model", counting_run)
+    monkeypatch.setattr(session, "design_difference", counting_diff)
+    app = ExoParetoApp(synthetic_db, overrides={"design_a": "mono:Aa", "design_b": "bi:Ee"})
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        before = dict(calls)
+        await paste_into(pilot, app, "motor_mass_kg", "0.3")
+        assert main.settings.motor_mass_kg == 0.3
+        assert calls["run"] - before["run"] == 1
+        assert calls["diff"] - before["diff"] == 2        # reduction and penalised reduction
+        status = str(main.query_one("#status").render())
+        d = compare.design_difference(main.result, ("mono", "Aa"), ("bi", "Ee"), "reduction_penalised_pct")
+        assert f"red.+pen {d.diff_mean:+.1f}±{d.diff_sd:.1f}" in status

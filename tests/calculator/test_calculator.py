@@ -12,7 +12,8 @@ import numpy as np
 import polars as pl
 import pytest
 
-from exopareto.calculator import browning, core, maf, pareto, phases, power, profiles, stats
+from exopareto.calculator import browning, chain, compare, maf, pareto, phases, power, profiles, results, stats
+from exopareto.calculator import grid as cgrid
 from exopareto.calculator.settings import Settings
 from exopareto.datasets.bonab2021 import default_data_dir
 
@@ -21,8 +22,8 @@ needs_ref = pytest.mark.skipif(not GRID_CSV.exists(), reason="bonab2021 referenc
 
 
 @pytest.fixture(scope="module")
-def ref_grid(reference_db) -> core.Grid:
-    return core.load_grid(reference_db, "reference")
+def ref_grid(reference_db) -> cgrid.Grid:
+    return cgrid.load_grid(reference_db, "reference")
 
 
 # ---------------------------------------------------------------- settings
@@ -120,7 +121,7 @@ def test_phases_perry_and_scaling():
 
 
 # ---------------------------------------------------------------- evaluate on a synthetic grid
-def _synthetic_grid(n_trials=4) -> core.Grid:
+def _synthetic_grid(n_trials=4) -> cgrid.Grid:
     """Synthetic two-config-per-device grid (made up here, not data)."""
     rows = []
     for t in range(n_trials):
@@ -140,13 +141,13 @@ def _synthetic_grid(n_trials=4) -> core.Grid:
                              knee_abs_power_w_per_kg=0.4, hip_neg_power_w_per_kg=0.1, knee_neg_power_w_per_kg=0.3))
     df = pl.DataFrame(rows, infer_schema_length=None)
     df = df.with_columns((100 * (5.0 - pl.col("metabolic_w_per_kg")) / 5.0).alias("metabolic_reduction_pct"))
-    return core.grid_from_frame(df)
+    return cgrid.grid_from_frame(df)
 
 
 def test_evaluate_hand_computed_row():
     g = _synthetic_grid()
     s = Settings(regen_efficiency=0.5)
-    df = core.evaluate(g, s)
+    df = chain.evaluate(g, s)
     r = df.filter((pl.col("device") == "bi") & (pl.col("label") == "Ee")).row(0, named=True)
     assert r["n_trials"] == 4 and r["reduction_pct_mean"] == pytest.approx(10.0)
     assert r["power_w_per_kg_mean"] == pytest.approx(1.4)
@@ -167,7 +168,7 @@ def test_evaluate_hand_computed_row():
     assert ideal["transmission_hip"].to_list() == [35.0, 35.0]
     # dominated config never on the front
     assert df.filter(pl.col("label") == "Ec")["front_raw"].to_list() == [False, False]
-    assert set(df.columns) >= set(core.COLUMNS)
+    assert set(df.columns) >= set(results.COLUMNS)
 
 
 def test_limiting_cases_synthetic():
@@ -176,14 +177,14 @@ def test_limiting_cases_synthetic():
     for p in ("bi", "mono_knee"):
         for k in ("waist_mass_kg", "thigh_mass_kg", "shank_mass_kg"):
             zero[f"{p}_{k}"] = 0.0
-    df = core.evaluate(g, Settings(**zero))
+    df = chain.evaluate(g, Settings(**zero))
     assert np.allclose(df["penalty_w_per_kg_mean"].to_numpy(), 0.0)
     assert np.allclose(df["reduction_penalised_pct_mean"].to_numpy(), df["reduction_pct_mean"].to_numpy())
-    d0 = core.evaluate(g, Settings())
+    d0 = chain.evaluate(g, Settings())
     assert np.allclose(d0["power_regen_w_per_kg_mean"].to_numpy(), d0["power_w_per_kg_mean"].to_numpy())
     prev = d0["power_regen_w_per_kg_mean"].to_numpy()
     for eta in (0.1, 0.3, 0.65):
-        cur = core.evaluate(g, Settings(regen_efficiency=eta))["power_regen_w_per_kg_mean"].to_numpy()
+        cur = chain.evaluate(g, Settings(regen_efficiency=eta))["power_regen_w_per_kg_mean"].to_numpy()
         assert np.all(cur <= prev + 1e-12)
         prev = cur
 
@@ -191,9 +192,9 @@ def test_limiting_cases_synthetic():
 @needs_ref
 def test_fixed_ratio_equal_to_derived_changes_nothing(ref_grid):
     s = Settings(condition="loaded")
-    base = core.evaluate(ref_grid, s)
+    base = chain.evaluate(ref_grid, s)
     # Cb: hip 50, knee 60 N·m, T_m = 2 → N = 25, 30
-    fixed = core.evaluate(ref_grid, s.replace(transmission_ratio_hip=25.0, transmission_ratio_knee=30.0))
+    fixed = chain.evaluate(ref_grid, s.replace(transmission_ratio_hip=25.0, transmission_ratio_knee=30.0))
     a = base.filter((pl.col("label") == "Cb")).select("penalty_w_per_kg_mean", "maf_w_per_kg")
     b = fixed.filter((pl.col("label") == "Cb")).select("penalty_w_per_kg_mean", "maf_w_per_kg")
     assert a.equals(b)
@@ -203,14 +204,14 @@ def test_fixed_ratio_equal_to_derived_changes_nothing(ref_grid):
 @needs_ref
 def test_evaluate_reference_grid(ref_grid):
     for cond in ("noload", "loaded"):
-        df = core.evaluate(ref_grid, Settings(condition=cond))
+        df = chain.evaluate(ref_grid, Settings(condition=cond))
         assert df.height == 52 and set(df["device"]) == {"mono", "bi"}
         assert "unassisted" not in df["label"].to_list()
         ideal = df.filter(pl.col("label") == "ideal")
         assert ideal["n_trials"].to_list() == [21, 21]
         # reference ideal devices: loaded reductions ~20 %, noload larger (known inconsistency)
         assert ideal["reduction_pct_mean"].is_between(5, 45).all()
-    loaded = core.evaluate(ref_grid, Settings(condition="loaded"))
+    loaded = chain.evaluate(ref_grid, Settings(condition="loaded"))
     mono_tl = loaded.filter((pl.col("device") == "mono") & ~pl.col("is_ideal"))
     # the mono loaded torque-limited power is missing in the source: null, not zero, no crash
     assert mono_tl["power_w_per_kg_mean"].null_count() == 25
@@ -225,7 +226,7 @@ def test_evaluate_reference_grid(ref_grid):
     ee = bi_tl.filter(pl.col("label") == "Ee")["reduction_pct_mean"][0]
     assert aa > ee
     # a design on front_all is on its device's front
-    noload = core.evaluate(ref_grid, Settings())
+    noload = chain.evaluate(ref_grid, Settings())
     on_all = noload.filter(pl.col("front_all") == True)  # noqa: E712
     assert on_all.height >= 1 and on_all["front"].all()
 
@@ -238,16 +239,16 @@ def test_recompute_under_50_ms(ref_grid):
         s = Settings(condition=str(rng.choice(["noload", "loaded"])), regen_efficiency=float(rng.uniform(0, 0.65)),
                      motor_peak_torque_nm=float(rng.uniform(1, 4)))
         t = time.perf_counter()
-        core.evaluate(ref_grid, s)
+        chain.evaluate(ref_grid, s)
         times.append(time.perf_counter() - t)
     assert np.median(times) < 0.050
 
 
 @needs_ref
 def test_list_sources(reference_db):
-    assert core.list_sources(reference_db) == ["reference"]
+    assert cgrid.list_sources(reference_db) == ["reference"]
     with pytest.raises(ValueError, match="source"):
-        core.load_grid(reference_db, "exopareto")
+        cgrid.load_grid(reference_db, "exopareto")
 
 
 # ---------------------------------------------------------------- profiles
@@ -305,7 +306,8 @@ def test_calculator_does_not_import_textual():
     import subprocess
     import sys
 
-    code = ("import sys, calculator.core, calculator.report, calculator.profiles; "
+    code = ("import sys, exopareto.calculator.grid, exopareto.calculator.chain, exopareto.calculator.compare, "
+            "exopareto.calculator.parameters, exopareto.calculator.report, exopareto.calculator.profiles; "
             "sys.exit(1 if 'textual' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
@@ -315,7 +317,7 @@ def test_ideal_ratio_from_trial_peak_torque_synthetic():
     cg = g.conditions["noload"]
     i = cg.index("mono", "ideal")
     cg.q["hip_peak_torque_nm"][i] = [40.0, 60.0]     # synthetic peak torques of the two trials
-    n_hip, n_knee = core.transmission_ratios(cg, Settings())
+    n_hip, n_knee = chain.transmission_ratios(cg, Settings())
     assert list(n_hip[i]) == [20.0, 30.0]
     assert list(n_knee[i]) == [35.0, 35.0]           # no peak torque: largest knee limit 70 N·m
     assert list(n_hip[cg.index("mono", "Ec")]) == [15.0, 15.0]
@@ -324,28 +326,20 @@ def test_ideal_ratio_from_trial_peak_torque_synthetic():
 @needs_ref
 def test_maf_regeneration_on_reference_trials(ref_grid):
     cg = ref_grid.conditions["noload"]
-    a = core.evaluate_arrays(cg, Settings(regen_efficiency=0.65))
-    ok = np.isfinite(a["maf"]) & np.isfinite(a["maf_regen"])
+    a = chain.evaluate_arrays(cg, Settings(regen_efficiency=0.65))
+    ok = np.isfinite(a.maf_w_per_kg) & np.isfinite(a.maf_regen_w_per_kg)
     dissipating = ok & (cg.neg > cg.pos)
-    assert np.all(a["maf_regen"][ok] >= a["maf"][ok] - 1e-12)
-    assert np.allclose(a["maf_regen"][ok & ~dissipating], a["maf"][ok & ~dissipating])
-    assert dissipating.any() and np.all(a["maf_regen"][dissipating] > a["maf"][dissipating])
+    assert np.all(a.maf_regen_w_per_kg[ok] >= a.maf_w_per_kg[ok] - 1e-12)
+    assert np.allclose(a.maf_regen_w_per_kg[ok & ~dissipating], a.maf_w_per_kg[ok & ~dissipating])
+    assert dissipating.any() and np.all(a.maf_regen_w_per_kg[dissipating] > a.maf_w_per_kg[dissipating])
 
 
 @needs_ref
 def test_design_difference_repeated_measures(ref_grid):
-    r = core.design_difference(ref_grid, Settings(condition="loaded"), ("bi", "Ee"), ("bi", "Aa"))
-    assert r["n_subjects"] == 7 and r["diff_mean"] > 0 and r["t"] > 0 and r["p"] < 0.01
+    r = compare.design_difference(chain.run_model(ref_grid, Settings(condition="loaded")), ("bi", "Ee"), ("bi", "Aa"))
+    assert r.n_subjects == 7 and r.diff_mean > 0 and r.t > 0 and r.p < 0.01
     with pytest.raises(ValueError, match="quantity"):
-        core.design_difference(ref_grid, Settings(), ("bi", "Ee"), ("bi", "Aa"), "speed")
-
-
-def test_field_info_covers_every_setting():
-    import dataclasses
-
-    from exopareto.calculator.settings import FIELD_INFO
-
-    assert set(FIELD_INFO) == {f.name for f in dataclasses.fields(Settings)}
+        compare.design_difference(chain.run_model(ref_grid, Settings()), ("bi", "Ee"), ("bi", "Aa"), "speed")
 
 
 @needs_ref
@@ -360,7 +354,7 @@ def test_front_raw_matches_store_view(reference_db, ref_grid):
         con.close()
     ours = {}
     for cond in ("noload", "loaded"):
-        df = core.evaluate(ref_grid, Settings(condition=cond)).filter(pl.col("front_raw").is_not_null())
+        df = chain.evaluate(ref_grid, Settings(condition=cond)).filter(pl.col("front_raw").is_not_null())
         ours.update({(cond, d, l): f for d, l, f in df.select("device", "label", "front_raw").iter_rows()})
     assert ours == view and len(ours) == 75   # mono loaded torque-limited power is missing: 25 left out
 

@@ -1,0 +1,31 @@
+"""The command palette's entries for the main screen (ctrl+p)."""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from textual.app import SystemCommand
+
+from exopareto.app.table_columns import COLUMNS as TABLE_COLUMNS
+
+
+def main_screen_commands(main) -> Iterable[SystemCommand]:
+    """Palette entries acting on ``main`` (an :class:`exopareto.app.app.MainScreen`)."""
+    yield SystemCommand("Export table to CSV", "Write the current table (with settings) to "
+                        f"{main.export_dir}", main.action_export)
+    yield SystemCommand("Toggle profile quantity", "Torque ↔ power", main.action_toggle_quantity)
+    yield SystemCommand("Toggle profile actuator", "Hip ↔ knee", main.action_toggle_joint)
+    yield SystemCommand("Switch condition", "No load ↔ loaded", main.action_toggle_condition)
+    yield SystemCommand("Reset inputs to defaults", "All settings back to the parameter table's defaults",
+                        lambda: main.apply_settings(type(main.settings)(condition=main.settings.condition)))
+    for slot in ("A", "B"):
+        yield SystemCommand(f"Pick design {slot}", "The table row under the cursor",
+                            lambda s=slot: main.table.action_pick(s))
+    for col in TABLE_COLUMNS:
+        if col.key != "mark":
+            yield SystemCommand(f"Sort by {col.header}", f"Sort the table by {col.value} "
+                                "(again: reverse)", lambda k=col.key: main.table.sort_by(k))
+    for source in main.sources:
+        if source != main.grid.source:
+            yield SystemCommand(f"Use source {source}", "Load another grid of the store",
+                                lambda s=source: main.switch_source(s))

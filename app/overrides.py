@@ -1,0 +1,82 @@
+"""``--set name=value`` of the app: calculator settings and view options (no Textual).
+
+Settings names and their parsing come from the calculator's parameter table
+(:data:`exopareto.calculator.parameters.PARAMETERS`: values in the unit of the name, e.g.
+``regen_efficiency=0.5`` is η = 50 %, ``transmission_ratio_hip=auto``); the view options
+(:data:`VIEW_KEYS`) choose the source, designs A/B, the profile quantity and joint, the Pareto axes
+and the table's sort column.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+from exopareto.app.table_columns import SORTABLE as SORT_KEYS
+from exopareto.calculator.grid import parse_design
+from exopareto.calculator.parameters import PARAMETERS
+
+#: Profile quantities of the view, in the order ``t`` cycles through them.
+QUANTITY_ORDER = ("torque", "power", "muscle")
+JOINTS = ("hip", "knee")
+PARETO_AXES = ("penalised", "raw")
+
+
+@dataclass
+class ViewOptions:
+    """What is shown besides the settings: source, designs, profile quantity and actuator, sort."""
+
+    source: str | None = None
+    design_a: tuple[str, str] | None = None
+    design_b: tuple[str, str] | None = None
+    quantity: str = "torque"     # one of QUANTITY_ORDER
+    joint: str = "hip"           # 'hip' | 'knee'
+    pareto: str = "penalised"    # 'penalised' | 'raw' (Pareto plot axes, key p)
+    sort: str | None = None      # table column key, optionally ':desc'
+
+
+VIEW_KEYS = ("source", "design_a", "design_b", "quantity", "joint", "sort", "pareto")
+
+
+def parse_set(pairs: list[str]) -> dict[str, str]:
+    """``['a=1', 'b=x']`` → ``{'a': '1', 'b': 'x'}``; ValueError for an item without '='."""
+    out: dict[str, str] = {}
+    for item in pairs:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise ValueError(f"--set {item!r}: expected name=value")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def _view_value(name: str, text: str) -> object:
+    if name in ("design_a", "design_b"):
+        return parse_design(text, name)
+    if name == "quantity" and text not in QUANTITY_ORDER:
+        raise ValueError(f"quantity: {text!r} is not one of {', '.join(QUANTITY_ORDER)}")
+    if name == "joint" and text not in JOINTS:
+        raise ValueError(f"joint: {text!r} is not 'hip' or 'knee'")
+    if name == "pareto" and text not in PARETO_AXES:
+        raise ValueError(f"pareto: {text!r} is not 'penalised' or 'raw'")
+    if name == "sort" and text.partition(":")[0] not in SORT_KEYS:
+        raise ValueError(f"sort: {text!r}: column must be one of {', '.join(SORT_KEYS)} "
+                         "(optionally followed by ':desc')")
+    return text
+
+
+def apply_overrides(settings, overrides: Mapping[str, str]):
+    """Apply ``--set name=value`` pairs: ``Settings`` fields (their own units) and view options.
+
+    Returns ``(settings, ViewOptions)``; raises ``ValueError`` naming the offending name.
+    """
+    view = ViewOptions()
+    changes: dict[str, object] = {}
+    for name, text in overrides.items():
+        if name in VIEW_KEYS:
+            setattr(view, name, _view_value(name, text))
+        elif name in PARAMETERS:
+            changes[name] = PARAMETERS[name].parse(text)
+        else:
+            raise ValueError(f"--set {name}: unknown name; use a Settings field "
+                             f"({', '.join(PARAMETERS)}) or one of {', '.join(VIEW_KEYS)}")
+    return settings.replace(**changes), view

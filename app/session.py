@@ -1,0 +1,153 @@
+"""Opening a store for the app and the non-UI decisions of the main screen (no Textual).
+
+- :func:`open_session`: ``--set`` overrides → settings and view options, the source to show, the
+  loaded grid, checked by one evaluation (so a problem becomes the message screen, not a
+  traceback inside the mounted screen);
+- :func:`default_designs`: designs A and B when ``--set`` did not give them;
+- :func:`difference_text`: the status line's B − A comparison, from the result already shown
+  (no re-evaluation: computed once per update).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import polars as pl
+
+from exopareto.app.overrides import ViewOptions, apply_overrides
+from exopareto.app.profile_view import design_name
+from exopareto.calculator.chain import run_model
+from exopareto.calculator.compare import design_difference
+from exopareto.calculator.grid import Grid, load_grid
+from exopareto.calculator.results import DesignResult
+from exopareto.calculator.settings import Settings
+from exopareto.store import list_sources
+
+#: Source shown when the store has it and ``--set source=`` is not given.
+PREFERRED_SOURCE = "exopareto"
+
+
+@dataclass
+class Session:
+    """What the main screen starts from."""
+
+    db_path: Path
+    sources: list[str]
+    grid: Grid
+    settings: Settings
+    view: ViewOptions
+
+
+@dataclass
+class Timing:
+    """Latency of the last recomputation (ms), for the status line and the benchmark."""
+
+    evaluate_ms: float = 0.0
+    table_ms: float = 0.0
+    plot_ms: float = 0.0
+    total_ms: float = 0.0
+    done_at: float = 0.0         # time.perf_counter() when the table and plot were updated
+    generation: int = 0
+    history: list[float] = field(default_factory=list)
+
+    def record(self, t0: float, t1: float, t2: float, t3: float) -> None:
+        """One update: started t0, evaluated t1, table shown t2, plot drawn t3 (perf_counter s)."""
+        self.evaluate_ms, self.table_ms, self.plot_ms = (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3
+        self.total_ms, self.done_at = (t3 - t0) * 1e3, t3
+        self.generation += 1
+        self.history.append(self.total_ms)
+
+
+def open_session(db_path: Path | str, overrides: Mapping[str, str] | None = None) -> Session:
+    """Load the store's grid for the app; ``ValueError`` naming the bad ``--set`` or source."""
+    settings, view = apply_overrides(Settings(), dict(overrides or {}))
+    sources = list_sources(db_path)
+    source = view.source or (PREFERRED_SOURCE if PREFERRED_SOURCE in sources else sources[0])
+    if source not in sources:
+        raise ValueError(f"source: {source!r} is not in the store (sources: {', '.join(sources)})")
+    grid = load_grid(db_path, source)
+    if not grid.conditions:
+        raise ValueError(f"source {source!r} has no assisted simulations")
+    if settings.condition not in grid.conditions:
+        settings = dataclasses.replace(settings, condition=next(iter(grid.conditions)))
+    run_model(grid, settings)  # fail here (→ message screen), not inside the mounted screen
+    return Session(Path(db_path), sources, grid, settings, view)
+
+
+def load_source(db_path: Path | str, source: str, condition: str) -> Grid:
+    """The grid of ``source``, checked to have ``condition`` (``ValueError`` otherwise)."""
+    grid = load_grid(db_path, source)
+    grid.condition(condition)
+    return grid
+
+
+def _has(frame: pl.DataFrame, design: tuple[str, str]) -> bool:
+    return frame.filter((pl.col("device") == design[0]) & (pl.col("label") == design[1])).height > 0
+
+
+def default_designs(frame: pl.DataFrame, view: ViewOptions, condition: str, source: str) -> list[str]:
+    """Fill ``view.design_a``/``design_b`` where unset or absent from ``frame``; return warnings.
+
+    A = the bi-articular front design with the largest penalised reduction (else the mono front's
+    best); B = the mono-articular design with the same limits (else the mono front's best).
+    """
+    warnings = []
+    for slot in ("design_a", "design_b"):  # a --set design that is not in the grid
+        d = getattr(view, slot)
+        if d is not None and not _has(frame, d):
+            warnings.append(f"{slot}: {d[0]}:{d[1]} is not in the {condition} grid of "
+                            f"source {source!r}; using the default")
+            setattr(view, slot, None)
+    if view.design_a and view.design_b:
+        return warnings
+
+    def best(device: str) -> tuple[str, str] | None:
+        sub = frame.filter((pl.col("device") == device) & pl.col("front").fill_null(False))
+        sub = sub.sort("reduction_penalised_pct_mean", descending=True, nulls_last=True)
+        return (device, sub["label"][0]) if sub.height else None
+    if view.design_a is None:
+        view.design_a = best("bi") or best("mono")
+    if view.design_b is None and view.design_a is not None:
+        same = ("mono", view.design_a[1])
+        view.design_b = same if view.design_a[0] == "bi" and _has(frame, same) else best("mono")
+    return warnings
+
+
+def difference_text(result: DesignResult | None, a: tuple[str, str] | None,
+                    b: tuple[str, str] | None) -> str | None:
+    """B − A reduction and penalised reduction [percentage points]: mean ± SD over per-subject
+    means with a paired t-test (:func:`exopareto.calculator.compare.design_difference`); None
+    when there is nothing to compare."""
+    if result is None or a is None or b is None or a == b:
+        return None
+    parts, n = [], 0
+    for quantity, name in (("reduction_pct", "red."), ("reduction_penalised_pct", "red.+pen")):
+        try:
+            d = design_difference(result, a, b, quantity)
+        except ValueError:  # a design missing from this condition: say nothing
+            continue
+        if not d.available:
+            continue
+        ptxt = "–" if d.p is None or not math.isfinite(d.p) else f"{d.p:.2g}"
+        parts.append(f"{name} {d.diff_mean:+.1f}±{d.diff_sd:.1f} (p={ptxt})")
+        n = d.n_subjects
+    if not parts:
+        return "B−A: –"
+    return f"B−A ({n} subj, paired) " + ", ".join(parts)
+
+
+def status_text(source: str, condition: str, n_rows: int, design_a, design_b, difference: str | None,
+                total_ms: float, refusal: str | None) -> str:
+    """The status line (Rich markup): source, condition, rows, designs, B − A, latency [ms] and
+    the last refusal."""
+    parts = [f"{source} · {condition} · {n_rows} configurations",
+             f"A {design_name(design_a)}  B {design_name(design_b)}"]
+    if difference:
+        parts.append(difference)
+    parts.append(f"{total_ms:.1f} ms")
+    text = "  │  ".join(parts)
+    return text + f"  │  [b red]{refusal}[/]" if refusal else text
