@@ -2,7 +2,8 @@
 
 Data flows: the inputs panel posts :class:`SettingEdited` / :class:`SourceChosen` /
 :class:`InputRefused`; the app turns them into a new ``calculator.settings.Settings`` (it owns the
-only copy), asks the calculator core for the results and hands them to the table and the plots.
+only copy), runs the calculator (``calculator.chain.run_model``) once and hands the result to the
+table and the plots.
 The configuration table posts :class:`DesignChosen` when the user picks design A or B.
 """
 

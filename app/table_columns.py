@@ -36,7 +36,7 @@ class Column:
     width: int | None = None
 
 
-#: Displayed columns, in order. ``value`` names columns of ``calculator.core.evaluate``.
+#: Displayed columns, in order. ``value`` names result columns (``calculator.results.COLUMNS``).
 COLUMNS: tuple[Column, ...] = (
     Column("mark", "★", "front", lambda v: "", width=2),
     Column("device", "Device", "device", str, width=6),

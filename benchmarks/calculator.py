@@ -1,4 +1,4 @@
-"""Benchmark: recompute time of the calculator for one settings change (SPEC §5: < 50 ms).
+"""Benchmark: recompute time of the calculator for one settings change (docs/calculator.md#benchmark: < 50 ms).
 
 Imports the reference grid (bonab2021 reference/grid.csv, read where it lies) into a temporary
 store, loads it once, then times ``calculator.chain.evaluate`` (``DesignChain.run_model`` + frame) over N random settings changes

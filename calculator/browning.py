@@ -1,8 +1,8 @@
-"""Metabolic penalty of carried mass and inertia (Browning et al. 2007; SPEC §5).
+"""Metabolic penalty of carried mass and inertia (Browning et al. 2007; docs/calculator.md#formulas).
 
 Browning RC, Modica JR, Kram R, Goswami A (2007) "The effects of adding mass to the legs on the
 energetics and biomechanics of walking", Med Sci Sports Exerc 39:515–525 — coefficients as used by
-the reference study (Bonab et al. 2021, ``adding_mass_metabolic_change``) and SPEC §5:
+the reference study (Bonab et al. 2021, ``adding_mass_metabolic_change``; docs/calculator.md#formulas):
 
     ΔMC_waist = 0.045·m_waist
     ΔMC_thigh = 0.075·m_thigh + ((−0.74 + 1.81·I_ratio,thigh)·MC_u − MC_u)
@@ -16,7 +16,7 @@ Variant (``Settings.browning_variant``): the regression lines of Browning's norm
 pass through (I_ratio = 1, MC/MC_u = 1): at zero added inertia the verbatim formulas still add
 0.07·MC_u (thigh) and 0.04665·MC_u (shank). 'anchored' (default) subtracts that intercept so that a
 device with no mass and no inertia costs nothing — inertia term = slope·(I_ratio − 1)·MC_u;
-'verbatim' keeps the SPEC/reference formulas exactly. The two differ by a constant
+'verbatim' keeps the published/reference formulas exactly. The two differ by a constant
 0.11665·MC_u W/kg, the same for every configuration, so fronts do not change.
 """
 
@@ -43,7 +43,7 @@ def inertia_ratio(segment_inertia_kg_m2, leg_inertia_kg_m2=_LEG_INERTIA_KG_M2):
 
 
 def segment_inertia_about_hip_kg_m2(rotor_inertia_kg_m2, ratio, mass_kg, com_from_hip_m):
-    """One side's segment inertia about the hip: I_m·N² + m·c² (SPEC §5), kg·m²."""
+    """One side's segment inertia about the hip: I_m·N² + m·c² [kg·m²] (docs/calculator.md#formulas)."""
     return rotor_inertia_kg_m2 * np.asarray(ratio, float) ** 2 + mass_kg * com_from_hip_m ** 2
 
 

@@ -1,4 +1,4 @@
-"""Modified augmentation factor (MAF), W/kg (SPEC §5).
+"""Modified augmentation factor (MAF), W/kg (docs/calculator.md#formulas).
 
 After Mooney, Rouse, Herr (2014) "Autonomous exoskeleton reduces metabolic cost of human walking
 during load carriage", J NeuroEng Rehabil 11:80 (augmentation factor), with the inertia terms of
@@ -17,7 +17,7 @@ stored and can be returned to the wearer as positive power, so the dissipated te
 p_disp(η) = (1 + η)·max(0, p⁻ − p⁺). Energy absorbed by a non-dissipating design (p⁺ ≥ p⁻) is
 already reused by its own positive work (it lowers the battery draw, see
 :func:`calculator.power.power_with_regeneration_w_per_kg`, but not the power delivered to the
-wearer), so its MAF is unchanged. At η = 0 this is the SPEC formula.
+wearer), so its MAF is unchanged. At η = 0 this is the reference study's formula.
 """
 
 from __future__ import annotations

@@ -64,6 +64,7 @@ class Parameter:
         One-line description (CLI help, app help, docs).
     cli_flag : str or None
         Flag of ``solver report`` for this setting (None: set it with ``--set NAME=VALUE``).
+        ``--condition`` and ``--eta`` (the maximum η of the report's sweep) are the report's own.
     display_scale : float
         The app shows ``value × display_scale`` (100 for η in %).
     group : str
@@ -185,9 +186,9 @@ PLACEMENT_ROWS: dict[str, tuple[tuple[float, float, float, float, float], str, s
     "bi": ((4.5, 1.0, 0.23, 0.9, 0.18), "Bi-articular", _REF + ", placement table"),
     "mono_knee": ((3.0, 2.5, 0.30, 0.9, 0.18), "Mono, unit at knee", _REF + ", placement table"),
     "mono_thigh": ((3.0, 2.5, 0.15, 0.9, 0.18), "Mono, unit on thigh",
-                   "ours: the knee unit moved to the thigh (docs/calculator.md)"),
+                   "ours: the knee unit moved to the thigh (docs/calculator.md#placement)"),
     "mono_shank": ((3.0, 1.0, 0.23, 2.4, 0.10), "Mono, unit on shank",
-                   "ours: the knee unit moved to the upper shank (docs/calculator.md)"),
+                   "ours: the knee unit moved to the upper shank (docs/calculator.md#placement)"),
 }
 #: Per-row fields: (suffix, unit, app label, help).
 PLACEMENT_FIELDS = (
@@ -204,7 +205,7 @@ MONO_PLACEMENTS = tuple(p for p in PLACEMENTS if p != "bi")
 _MAIN: tuple[Parameter, ...] = (
     Parameter("condition", "noload", kind="choice", minimum=None, choices=("noload", "loaded"),
               choice_labels=("no load", "loaded (backpack)"), label="Condition",
-              help="walking condition (loaded: 38 kg backpack)", cli_flag=None,
+              help="walking condition (loaded: 38 kg backpack)", cli_flag="--condition",
               source="the two conditions of the gait data (docs/data.md)"),
     Parameter("motor_peak_torque_nm", 2.0, "N·m", exclusive_minimum=True,
               label="Motor peak torque N·m", help="motor peak torque T_m (sets N = T_limit/T_m)",
@@ -229,9 +230,9 @@ _MAIN: tuple[Parameter, ...] = (
               help="mono knee-unit placement (the bi-articular device always uses 'bi')",
               cli_flag="--placement", source=_REF + " (knee unit at the knee)",
               choice_note=" (a mono-articular placement; the bi-articular device always uses 'bi')"),
-    Parameter("regen_efficiency", 0.0, maximum=0.65, label="Regeneration η %",
+    Parameter("regen_efficiency", 0.0, maximum=0.65, label="Regeneration η %", cli_flag="--eta",
               help="regeneration efficiency η, a fraction (the app shows %): power consumption = mean|P| − η·p⁻", display_scale=100.0,
-              source="0 = no regeneration; upper bound 0.65 of the reference study"),
+              source="0 = no regeneration; upper bound: the largest η of the reference study"),
     Parameter("thigh_length_m", 0.40, "m", label="Thigh (leg) length m",
               help="thigh length l_thigh (shank CoM from the hip = CoM below knee + l_thigh)",
               cli_flag="--thigh-length",
@@ -242,7 +243,7 @@ _MAIN: tuple[Parameter, ...] = (
     Parameter("browning_variant", "anchored", kind="choice", minimum=None, choices=("anchored", "verbatim"),
               choice_labels=("anchored", "verbatim"), label="Browning inertia model",
               help="Browning inertia term: anchored (0 at no inertia) | verbatim (the published fit)",
-              cli_flag="--browning", source="ours (docs/calculator.md, Browning penalty)"),
+              cli_flag="--browning", source="ours (docs/calculator.md#formulas, Browning penalty)"),
 )
 
 
@@ -298,7 +299,7 @@ def group_parameters(group: str) -> tuple[Parameter, ...]:
 def markdown_table() -> str:
     """The settings table of docs/calculator.md (generated; ``python -m
     exopareto.calculator.parameters`` prints it)."""
-    lines = ["| field | unit | default | bounds / choices | `solver report` flag | source / meaning |",
+    lines = ["| field | unit | default | bounds / choices | `solver report` | meaning; source of the default |",
              "|---|---|---|---|---|---|"]
     for p in PARAMETERS.values():
         default = "auto" if p.default is None else (f"`{p.default}`" if p.kind == "choice" else f"{p.default:g}")
@@ -306,10 +307,21 @@ def markdown_table() -> str:
         if p.kind == "auto_float":
             bounds += " or auto"
         flag = f"`{p.cli_flag}`" if p.cli_flag else "`--set`"
-        lines.append(f"| `{p.name}` | {p.unit or '–'} | {default} | {bounds} | {flag} | "
-                     f"{p.help}; {p.source} |")
+        text = f"{p.help}; {p.source}".replace("|", "\\|")
+        lines.append(f"| `{p.name}` | {p.unit or '–'} | {default} | {bounds} | {flag} | {text} |")
+    return "\n".join(lines)
+
+
+def markdown_placement_table() -> str:
+    """The placement table of docs/calculator.md (generated from :data:`PLACEMENT_ROWS`)."""
+    lines = ["| placement | waist kg | thigh kg, CoM below hip m | shank kg, CoM below knee m | source |",
+             "|---|---|---|---|---|"]
+    for row, ((waist, thigh, c_thigh, shank, c_shank), title, source) in PLACEMENT_ROWS.items():
+        lines.append(f"| `{row}` ({title}) | {waist:g} | {thigh:g}, {c_thigh:g} | {shank:g}, {c_shank:g} | {source} |")
     return "\n".join(lines)
 
 
 if __name__ == "__main__":  # pragma: no cover - doc helper
     print(markdown_table())
+    print()
+    print(markdown_placement_table())

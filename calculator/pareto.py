@@ -1,4 +1,4 @@
-"""Dominance and Pareto fronts (SPEC §5).
+"""Dominance and Pareto fronts (docs/calculator.md#formulas, "Dominance").
 
 A configuration is dominated if another configuration of the same group (device × condition, or
 all devices of a condition for the cross-device front) has both a strictly higher mean metabolic

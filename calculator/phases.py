@@ -1,4 +1,4 @@
-"""Gait phases per trial (SPEC §5): Perry's seven phases scaled to the trial's toe-off.
+"""Gait phases per trial (docs/calculator.md#gait-phases): Perry's seven phases scaled to the trial's toe-off.
 
 Perry J, Burnfield JM (2010) "Gait Analysis: Normal and Pathological Function", 2nd ed., ch. 2:
 with toe-off at 62 % of the cycle the phases are (% gait cycle, 0 = heel strike)

@@ -1,4 +1,4 @@
-"""Actuator power figures, regeneration and transmission (SPEC §5).
+"""Actuator power figures, regeneration and transmission (docs/calculator.md#formulas).
 
 All power figures are W per kg of body mass (without backpack), each joint's figure the sum of the
 left and right actuators (twice the single averaged leg), as in the store (``simulations``).
@@ -11,7 +11,7 @@ import numpy as np
 
 
 def power_with_regeneration_w_per_kg(abs_power_w_per_kg, neg_power_w_per_kg, eta):
-    """Power consumption of one actuator with regeneration: mean|P| − η·p⁻ (SPEC §5).
+    """Power consumption of one actuator with regeneration: mean|P| − η·p⁻ [W/kg].
 
     ``abs_power_w_per_kg``: average absolute power mean|P|; ``neg_power_w_per_kg``: mean negative
     (regenerable) power p⁻ as a positive number; ``eta``: regeneration efficiency η (fraction; bounds: ``regen_efficiency`` of the parameter
@@ -34,7 +34,7 @@ def abs_power_w_per_kg(abs_power, pos_power, neg_power):
 
 
 def auto_transmission_ratio(torque_limit_nm, motor_peak_torque_nm):
-    """Transmission ratio N = T_limit / T_m (SPEC §5), dimensionless."""
+    """Transmission ratio N = T_limit / T_m, dimensionless (docs/calculator.md#formulas)."""
     return np.asarray(torque_limit_nm, float) / motor_peak_torque_nm
 
 

@@ -1,4 +1,4 @@
-"""Profile comparison of two designs (SPEC §5): RMSE per gait phase and peak-to-peak differences.
+"""Profile comparison of two designs (docs/calculator.md#profile-comparison): RMSE per gait phase and peak-to-peak differences.
 
 Profiles come from ``v_profiles`` (per one leg: torque N·m, power W, muscle-generated joint moment
 N·m). For each trial that both designs have, the two curves are compared on the same gait-%

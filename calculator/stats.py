@@ -1,4 +1,4 @@
-"""Statistics over trials (SPEC §5: mean ± SD over the 21 trials).
+"""Statistics over trials (docs/calculator.md#statistics: mean ± SD over the 21 trials).
 
 Arrays are (configurations, trials); NaN marks a missing value (not run, or not in the source)
 and is left out; a row with no value gives NaN. SD is the sample SD (ddof = 1); with fewer than two

@@ -1,4 +1,4 @@
-"""Importer of an externally computed grid: the reference study's CMC results (SPEC §1.2).
+"""Importer of an externally computed grid: the reference study's CMC results (docs/calculator.md#reference-grid-importer).
 
 ``load_reference_grid(data_dir)`` parses ``reference/grid.csv`` of the bonab2021 data folder (see
 its README) into a polars frame with the columns of the store's ``simulations`` table (minus

@@ -1,5 +1,5 @@
 -- exopareto store, schema version 1: analyst views. Names and the listed columns are a contract
--- (SPEC §6); extra columns may be added in later versions, never removed or renamed.
+-- (docs/store.md#views); extra columns may be added in later versions, never removed or renamed.
 
 -- Every simulation, with the metabolic reduction relative to the same source's unassisted
 -- simulation of the same trial and condition: 100·(MR_unassisted − MR)/MR_unassisted.
@@ -18,7 +18,7 @@ SELECT
     s.hip_peak_torque_nm, s.knee_peak_torque_nm,
     s.reserve_rms_nm,
     s.status,
-    -- extra columns (not in the SPEC minimum)
+    -- extra columns (beyond the contract columns of docs/store.md#views)
     s.sim_id,
     t.body_mass_kg,
     t.toe_off_pct,
@@ -113,7 +113,7 @@ SELECT c.source, c.condition, c.device, c.label, c.hip_limit_nm, c.knee_limit_nm
 FROM c;
 
 -- Our solver's reductions expressed relative to the reference study's unassisted WHOLE-BODY rate of
--- the same trial (SPEC §4), so they can be compared with the study's numbers although our model
+-- the same trial (docs/metabolics.md#whole-body-reduction), so they can be compared with the study's numbers although our model
 -- covers only the hip/knee muscles: 100·(MR_u,ours − MR_ours)/MR_u,reference. Empty until the
 -- reference grid is imported (`solver import-reference`). Nothing here feeds the solver.
 CREATE OR REPLACE VIEW v_reduction_vs_reference AS

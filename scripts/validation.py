@@ -367,7 +367,7 @@ def main() -> int:
   which the devices cannot assist. Hence our unassisted rate is well below the reference's, and our reduction over
   the modelled muscles is larger. Expressed relative to the reference's whole-body rate, our ideal-device saving is
   of the same order as the study's.
-- **Static optimisation vs CMC.** We solve the same per-frame cost (SPEC §3) exactly, without activation dynamics
+- **Static optimisation vs CMC.** We solve the same per-frame cost (docs/solver.md#the-per-frame-problem) exactly, without activation dynamics
   or CMC's tracking controller; CMC's excitations are smoothed by activation dynamics and its PD tracking adds
   small joint-moment errors. Static optimisation is known to give similar muscle forces in walking (Anderson &
   Pandy 2001, J Biomech 34:153–161, "practically equivalent" for gait).

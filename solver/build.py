@@ -148,7 +148,7 @@ def provenance(data_dir: Path, options: SolverOptions, configs: list[Configurati
         "mujoco_version": mujoco.__version__,
         "myo_sim_version": myo,
         "python": platform.python_version(),
-        "method": "per-frame assisted static optimisation (SPEC §3), rigid tendon, dual Newton QP",
+        "method": "per-frame assisted static optimisation (docs/solver.md#the-per-frame-problem), rigid tendon, dual Newton QP",
     }
 
 

@@ -1,4 +1,4 @@
-"""Exoskeleton device kinematics by virtual work (SPEC §2).
+"""Exoskeleton device kinematics by virtual work (docs/solver.md#devices).
 
 Joint coordinates q = (q_hip, q_knee) follow the data (OpenSim Rajagopal): hip_flexion positive in
 flexion, knee_angle positive in flexion (rad). Each device has two actuators per leg whose angles

@@ -1,6 +1,6 @@
-"""The assisted-CMC problem over one gait cycle with activation dynamics (SPEC §3, "dynamic" mode).
+"""The assisted-CMC problem over one gait cycle with activation dynamics ("dynamic" mode; docs/dynamic.md).
 
-The default solver (:mod:`solver.static_opt`) solves SPEC §3's problem independently at every frame,
+The default solver (:mod:`solver.static_opt`) solves the per-frame problem (docs/solver.md#the-per-frame-problem) independently at every frame,
 with excitation = activation. OpenSim CMC additionally couples the frames through first-order
 activation dynamics. This module solves the whole cycle at once by direct collocation (CasADi +
 Ipopt), as De Groote et al. (2016) did for the muscle redundancy problem:
@@ -12,7 +12,7 @@ Ipopt), as De Groote et al. (2016) did for the muscle redundancy problem:
                e, a ∈ [a_min, 1],  |u_k| ≤ u_max,k,  r free.
 
 States a (activation), controls e (excitation), u (actuator controls), r (reserves). The cost is
-SPEC §3's with excitation in place of activation, as in CMC (whose cost is on the controls).
+the per-frame problem's with excitation in place of activation, as in CMC (whose cost is on the controls).
 
 Activation dynamics ``activation_model``:
 

@@ -1,4 +1,4 @@
-"""Device configurations of the simulation grid (SPEC §3).
+"""Device configurations of the simulation grid (docs/solver.md#the-grid).
 
 The reference study's grid: unassisted, and for each device (mono, bi) the ideal device plus 25
 torque-limited configurations with hip and knee peak-torque limits in {70, 60, 50, 40, 30} N·m,

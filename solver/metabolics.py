@@ -350,7 +350,7 @@ def whole_body_rate_w_per_kg(total_w_per_muscle, body_mass_kg: float,
     """Gross rate = basal + ``legs`` × Σ muscles of one leg, per kg of body mass.
 
     ``total_w_per_muscle`` (n, m) holds one (averaged) leg's per-muscle ``total_w``; both legs
-    are counted by multiplying by ``legs`` (= 2: the data is one averaged leg, SPEC §5). The
+    are counted by multiplying by ``legs`` (= 2: the data is one averaged leg, docs/calculator.md#formulas). The
     frames lie on the periodic grid ``gait_pct = 100·k/n``, so the plain mean over frames is the
     time average over the cycle. "Whole body" covers the basal rate and the modelled muscles of
     both legs only — muscles not in the model variant (e.g. ankle, trunk, arms) are not counted.
@@ -368,7 +368,7 @@ def whole_body_rate_w_per_kg(total_w_per_muscle, body_mass_kg: float,
 
 
 def metabolic_reduction_pct(unassisted_w_per_kg, assisted_w_per_kg):
-    """Metabolic reduction (%) = 100 · (u − a) / u (same trial, same condition; SPEC §4).
+    """Metabolic reduction (%) = 100 · (u − a) / u (same trial, same condition; docs/metabolics.md#whole-body-reduction).
 
     Scalars or broadcastable arrays. ``u`` must be finite and > 0; ``a`` finite and ≥ 0.
     Positive = the device saves energy. Returns a float for scalar input.

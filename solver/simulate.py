@@ -3,9 +3,9 @@
 Composes the science modules (pvlib style, nothing computed here that belongs to them):
 ``model`` (MyoLeg geometry and MuJoCo muscle forces) → ``devices`` (virtual work) →
 ``static_opt`` (the assisted-CMC QP per frame) → ``muscle`` + ``metabolics`` (Umberger/Uchida)
-→ scalars per simulation (SPEC §3–§5 conventions).
+→ scalars per simulation (docs/solver.md#the-per-frame-problem, docs/calculator.md#formulas).
 
-Conventions of the scalars (as in the reference study; SPEC §5): the data is one averaged leg, so
+Conventions of the scalars (as in the reference study; docs/calculator.md#formulas): the data is one averaged leg, so
 bilateral figures are twice the one-leg value. Each joint's power figure is left + right actuators,
 each averaged over the gait cycle, per kg body mass (W/kg). Metabolic rate is gross whole-body:
 basal 1.2 W/kg + both legs' modelled muscles, cycle average, per kg body mass. Peak torques and
@@ -42,9 +42,9 @@ class SolverOptions:
     min_activation: float = MIN_ACTIVATION
     reserve_warn_pct: float = 5.0       #: status 'reserves_high' above this peak reserve (% peak |M|)
     profile_step_pct: float = 1.0       #: gait-% step of stored profiles
-    basal_w_per_kg: float = 1.2         #: SPEC §4 (Umberger 2003 / OpenSim probe basal rate)
+    basal_w_per_kg: float = 1.2         #: docs/metabolics.md (Umberger 2003 / OpenSim probe basal rate)
     #: Cost of an *ideal* (unlimited) device's actuators: 'joint' penalises the generalized forces
-    #: ‖Q/F_opt‖², the same for mono and bi, so ideal mono ≡ ideal bi exactly (SPEC §2) and for mono
+    #: ‖Q/F_opt‖², the same for mono and bi, so ideal mono ≡ ideal bi exactly (docs/solver.md#devices) and for mono
     #: it is identical to CMC's control² cost; 'control' penalises each device's own controls u²
     #: (CMC's formulation for bi too: then ideal mono and bi differ slightly because the cost
     #: metric differs although the feasible joint torques are the same). Torque-limited devices
@@ -56,7 +56,7 @@ class SolverOptions:
     #: makes every muscle 2.4× heavier (≈ 50 % of body mass) and all heat rates 2.4× larger; it is
     #: available for comparison (docs/validation.md).
     specific_tension_pa: float = muscle.RAJAGOPAL2016_SPECIFIC_TENSION_PA
-    #: 'static': the per-frame QP (default, SPEC §3). 'dynamic': direct collocation over the cycle
+    #: 'static': the per-frame QP (default, docs/solver.md#the-per-frame-problem). 'dynamic': direct collocation over the cycle
     #: with first-order activation dynamics (solver.dynamic_opt, docs/dynamic.md; ~300× slower).
     mode: str = "static"
 
@@ -147,7 +147,7 @@ def _control_bounds(configs: list[Configuration], f_opt: float, ideal_cost: str 
         lim = []
         for v in (cfg.hip_limit_nm, cfg.knee_limit_nm):
             if v is None:
-                lim.append(1.0)  # ideal: |u| ≤ 1, i.e. |τ| ≤ F_opt (SPEC §3)
+                lim.append(1.0)  # ideal: |u| ≤ 1, i.e. |τ| ≤ F_opt (docs/solver.md#the-per-frame-problem)
             else:
                 if not (v >= 0 and np.isfinite(v)):
                     raise ValueError(f"configuration {cfg.device}/{cfg.label}: torque limit {v!r} N·m is infeasible")

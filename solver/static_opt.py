@@ -1,4 +1,4 @@
-"""The per-frame assisted-CMC problem (SPEC §3), solved exactly and vectorised over frames.
+"""The per-frame assisted-CMC problem (docs/solver.md#the-per-frame-problem), solved exactly and vectorised over frames.
 
 At every frame, with muscle activations a (bounds a_min…1), actuator controls u (bounds ±u_max)
 and reserve torques r (free), minimise
@@ -32,11 +32,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Default lower activation bound (SPEC §3; OpenSim CMC default minimum control 0.01).
+#: Default lower activation bound (docs/solver.md#the-per-frame-problem; OpenSim CMC default minimum control 0.01).
 MIN_ACTIVATION = 0.01
-#: Default reserve optimal force r_opt (N·m). SPEC §3: "small (1 N·m by default)".
+#: Default reserve optimal force r_opt (N·m). Small, so reserves are a last resort (docs/solver.md#the-per-frame-problem).
 RESERVE_OPTIMAL_FORCE_NM = 1.0
-#: Default exoskeleton actuator optimal force F_opt (N·m): the reference study's value (SPEC §3).
+#: Default exoskeleton actuator optimal force F_opt (N·m): the reference study's value (docs/solver.md#the-per-frame-problem).
 ACTUATOR_OPTIMAL_FORCE_NM = 1000.0
 
 

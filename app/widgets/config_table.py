@@ -1,7 +1,7 @@
 """The spreadsheet of configurations: one row per device × label of the current condition.
 
-It only displays what ``calculator.core.evaluate`` returned (it formats and sorts, it computes
-nothing). Keys: ``a`` / ``b`` pick the row under the cursor as design A / B (posted as
+It only displays the calculator's result frame (``DesignResult.frame`` of ``calculator.chain``;
+it formats and sorts, it computes nothing). Keys: ``a`` / ``b`` pick the row under the cursor as design A / B (posted as
 :class:`app.messages.DesignChosen`), ``s`` cycles the sort column, ``r`` reverses the order; a
 click on a header sorts by that column (again: reverse).
 """

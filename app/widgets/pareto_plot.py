@@ -1,6 +1,6 @@
 """Pareto plot: metabolic reduction vs device power of every configuration, both devices.
 
-Plots what ``calculator.core.evaluate`` returned. View 'penalised' (default): x = power
+Plots the calculator's result frame (``calculator.chain``). View 'penalised' (default): x = power
 consumption with regeneration at the current η (``power_regen_w_per_kg_mean``, W/kg; equal to
 mean|P| when η = 0), y = metabolic reduction with the Browning mass/inertia penalty
 (``reduction_penalised_pct_mean``, %), front = column ``front``. View 'raw': mean|P| vs the

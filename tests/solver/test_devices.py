@@ -1,4 +1,4 @@
-"""Device kinematics by virtual work (SPEC §2). Synthetic arrays made in the test (random
+"""Device kinematics by virtual work (docs/solver.md#devices). Synthetic arrays made in the test (random
 joint torques and speeds) exercise identities that must hold for any input."""
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""The DuckDB store: schema, views with the SPEC §6 columns, atomic replacement. Rows are small
+"""The DuckDB store: schema, views with the contract columns of docs/store.md#views, atomic replacement. Rows are small
 synthetic frames made in the test; the real grids are stored in test_solver_real.py and the
 reference-import tests."""
 
