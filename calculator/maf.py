@@ -38,7 +38,27 @@ def dissipated_power_w_per_kg(pos_w_per_kg, neg_w_per_kg, eta=0.0):
 
 
 def carrying_cost_w_per_kg(masses_kg, inertias_kg_m2, body_mass_kg):
-    """Σ β_i m_i/M + Σ γ_j I_j/M (W/kg); ``masses_kg``/``inertias_kg_m2`` map segment → value."""
+    """Carrying cost of the MAF, Σ β_i m_i/M + Σ γ_j I_j/M.
+
+    Parameters
+    ----------
+    masses_kg : dict of str to array_like
+        Segment ('foot', 'shank', 'thigh', 'waist') → device mass there, both sides [kg].
+    inertias_kg_m2 : dict of str to array_like
+        Segment ('foot', 'shank', 'thigh') → added inertia about the hip, both sides [kg·m²].
+    body_mass_kg : array_like
+        Body mass M of the trial [kg].
+
+    Returns
+    -------
+    ndarray
+        Carrying cost [W/kg].
+
+    References
+    ----------
+    Mooney LM, Rouse EJ, Herr HM (2014) J NeuroEng Rehabil 11:80; the reference study's inertia
+    terms (docs/calculator.md#formulas, "MAF").
+    """
     cost = 0.0
     for seg, m in masses_kg.items():
         cost = cost + BETA_W_PER_KG[seg] * np.asarray(m, float)
@@ -49,6 +69,29 @@ def carrying_cost_w_per_kg(masses_kg, inertias_kg_m2, body_mass_kg):
 
 def maf_w_per_kg(pos_w_per_kg, neg_w_per_kg, carrying_cost, eta=0.0,
                  muscle_efficiency=MUSCLE_EFFICIENCY):
-    """MAF = (p⁺ + p_disp(η))/η_m − carrying cost (W/kg)."""
+    """Modified augmentation factor, MAF = (p⁺ + p_disp(η))/η_m − carrying cost.
+
+    Parameters
+    ----------
+    pos_w_per_kg, neg_w_per_kg : array_like
+        Device mean positive power p⁺ and mean negative power p⁻ (a positive number), hip + knee,
+        both legs [W/kg].
+    carrying_cost : array_like
+        :func:`carrying_cost_w_per_kg` [W/kg].
+    eta : float
+        Regeneration efficiency η [-] (module docstring: our definition).
+    muscle_efficiency : float
+        η_m, muscle efficiency of positive work [-].
+
+    Returns
+    -------
+    ndarray
+        MAF [W/kg]; positive = the device should save more than carrying it costs.
+
+    References
+    ----------
+    Mooney LM, Rouse EJ, Herr HM (2014) J NeuroEng Rehabil 11:80; the reference study's inertia
+    terms (docs/calculator.md#formulas, "MAF").
+    """
     pos = np.asarray(pos_w_per_kg, float)
     return (pos + dissipated_power_w_per_kg(pos, neg_w_per_kg, eta)) / muscle_efficiency - carrying_cost

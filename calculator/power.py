@@ -11,11 +11,25 @@ import numpy as np
 
 
 def power_with_regeneration_w_per_kg(abs_power_w_per_kg, neg_power_w_per_kg, eta):
-    """Power consumption of one actuator with regeneration: mean|P| − η·p⁻ [W/kg].
+    """Power consumption of one actuator with regeneration, mean|P| − η·p⁻.
 
-    ``abs_power_w_per_kg``: average absolute power mean|P|; ``neg_power_w_per_kg``: mean negative
-    (regenerable) power p⁻ as a positive number; ``eta``: regeneration efficiency η (fraction; bounds: ``regen_efficiency`` of the parameter
-    table).
+    Parameters
+    ----------
+    abs_power_w_per_kg : array_like
+        Average absolute power mean|P| [W/kg].
+    neg_power_w_per_kg : array_like
+        Mean negative (regenerable) power p⁻, a positive number [W/kg].
+    eta : float
+        Regeneration efficiency η [-] (bounds: ``regen_efficiency`` of the parameter table).
+
+    Returns
+    -------
+    ndarray
+        Power consumption [W/kg].
+
+    References
+    ----------
+    The reference study (Bonab et al. 2021); docs/calculator.md#formulas.
     """
     return np.asarray(abs_power_w_per_kg, float) - eta * np.asarray(neg_power_w_per_kg, float)
 
