@@ -92,7 +92,7 @@ class Parameter:
 
     # ---- bounds ---------------------------------------------------------------------------
     def bounds_text(self, scale: float = 1.0) -> str:
-        """The bounds in words, e.g. '≥ 0', '> 0', 'within [0, 0.65]' (values × ``scale``)."""
+        """The bounds in words, e.g. '≥ 0', '> 0', 'within [0, 1]' (values × ``scale``)."""
         lo = None if self.minimum is None else self.minimum * scale
         hi = None if self.maximum is None else self.maximum * scale
         if lo is not None and hi is not None:
