@@ -18,15 +18,14 @@ from typing import Iterable
 
 import polars as pl
 from textual.app import App, ComposeResult, SystemCommand
-from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Static
 
-from exopareto.app.commands import main_screen_commands
+from exopareto.app.commands import APP_BINDINGS, MAIN_SCREEN_BINDINGS, main_screen_commands
 from exopareto.app.export import export_table
 from exopareto.app.messages import DesignChosen, InputRefused, SettingEdited, SourceChosen
-from exopareto.app.overrides import QUANTITY_ORDER, ViewOptions
+from exopareto.app.overrides import ViewOptions
 from exopareto.app.profile_view import profile_title, profile_view
 from exopareto.app.session import (Timing, default_designs, difference_text, load_source, open_session,
                                    status_text)
@@ -38,23 +37,13 @@ from exopareto.app.widgets.pareto_plot import ParetoPlot
 from exopareto.app.widgets.profile_panel import ProfilePanel
 from exopareto.app.widgets.store_error_screen import StoreErrorScreen
 from exopareto.calculator.chain import run_model
+from exopareto.store import default_db_path
 
 
 class MainScreen(Screen):
     """Inputs, table, Pareto plot, profile plot and RMSE table of one store."""
 
-    BINDINGS = [
-        Binding("question_mark", "app.help", "Help", key_display="?"),
-        Binding("e", "export", "Export CSV"),
-        Binding("t", "toggle_quantity", "Quantity"),
-        Binding("j", "toggle_joint", "Hip/Knee"),
-        Binding("p", "toggle_pareto", "Pareto axes"),
-        Binding("c", "toggle_condition", "Condition"),
-        Binding("i", "focus_inputs", "Inputs"),
-        Binding("d", "focus_table", "Table"),
-        Binding("escape", "focus_table", "Table", show=False),
-        Binding("q", "app.quit", "Quit"),
-    ]
+    BINDINGS = MAIN_SCREEN_BINDINGS
 
     def __init__(self, db_path: Path, grid, sources: list[str], settings, view: ViewOptions,
                  export_dir: Path, **kwargs) -> None:
@@ -66,8 +55,7 @@ class MainScreen(Screen):
         self.difference: str | None = None         # B − A text, computed once per update
         self.timing = Timing()
         self.last_refusal: str | None = None
-        self._profile_cache: dict[tuple, object] = {}
-        self._compare_cache: dict[tuple, object] = {}
+        self._profile_cache, self._compare_cache = {}, {}   # profile reads and comparisons
 
     def compose(self) -> ComposeResult:
         yield Header(show_clock=False)
@@ -193,8 +181,7 @@ class MainScreen(Screen):
             self.inputs.set_source(self.grid.source)
             return
         self.grid = grid
-        self._profile_cache.clear()
-        self._compare_cache.clear()
+        self._profile_cache, self._compare_cache = {}, {}
         self.app.sub_title = f"{self.db_path} · source {source}"
         self.inputs.set_source(source)
         self.recompute()
@@ -228,8 +215,7 @@ class MainScreen(Screen):
         self.notify(f"{frame.height} rows → {path}", title="Exported table")
 
     def action_toggle_quantity(self) -> None:
-        i = QUANTITY_ORDER.index(self.view.quantity)
-        self.view.quantity = QUANTITY_ORDER[(i + 1) % len(QUANTITY_ORDER)]
+        self.view.quantity = self.view.next_quantity()
         self.refresh_profiles()
 
     def action_toggle_joint(self) -> None:
@@ -264,16 +250,11 @@ class ExoParetoApp(App):
 
     TITLE = "exopareto"
     CSS_PATH = "app.tcss"
-    BINDINGS = [
-        Binding("question_mark", "help", "Help", key_display="?", show=False),
-        Binding("ctrl+q", "quit", "Quit", show=False),
-    ]
+    BINDINGS = APP_BINDINGS
 
     def __init__(self, db_path: Path | str | None = None, overrides: dict[str, str] | None = None,
                  export_dir: Path | str | None = None) -> None:
         super().__init__()
-        from exopareto.store import default_db_path
-
         self.db_path = Path(db_path) if db_path is not None else default_db_path()
         self.overrides = dict(overrides or {})
         self.export_dir = Path(export_dir) if export_dir is not None else Path.cwd()
@@ -299,10 +280,11 @@ class ExoParetoApp(App):
 
     def recheck_store(self) -> None:
         """Called by the message screen: open the main screen if the store is now readable."""
+        if self.main is not None:  # already opened (the timer and `r` may both re-check)
+            return
         screen = self._make_screen()
-        if isinstance(screen, MainScreen):
-            self.switch_screen(screen)
-        elif isinstance(self.screen, StoreErrorScreen) and self.screen.problem != self.problem:
+        if isinstance(screen, MainScreen) or (isinstance(self.screen, StoreErrorScreen)
+                                              and self.screen.problem != self.problem):
             self.switch_screen(screen)
 
     def action_help(self) -> None:

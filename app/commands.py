@@ -1,12 +1,32 @@
-"""The command palette's entries for the main screen (ctrl+p)."""
+"""Key bindings of the app and its main screen, and the command palette's entries (ctrl+p)."""
 
 from __future__ import annotations
 
 from typing import Iterable
 
 from textual.app import SystemCommand
+from textual.binding import Binding
 
 from exopareto.app.table_columns import COLUMNS as TABLE_COLUMNS
+
+#: Keys of :class:`exopareto.app.app.MainScreen` (docs/app.md, "Keys").
+MAIN_SCREEN_BINDINGS = [
+    Binding("question_mark", "app.help", "Help", key_display="?"),
+    Binding("e", "export", "Export CSV"),
+    Binding("t", "toggle_quantity", "Quantity"),
+    Binding("j", "toggle_joint", "Hip/Knee"),
+    Binding("p", "toggle_pareto", "Pareto axes"),
+    Binding("c", "toggle_condition", "Condition"),
+    Binding("i", "focus_inputs", "Inputs"),
+    Binding("d", "focus_table", "Table"),
+    Binding("escape", "focus_table", "Table", show=False),
+    Binding("q", "app.quit", "Quit"),
+]
+#: Keys of :class:`exopareto.app.app.ExoParetoApp` on every screen.
+APP_BINDINGS = [
+    Binding("question_mark", "help", "Help", key_display="?", show=False),
+    Binding("ctrl+q", "quit", "Quit", show=False),
+]
 
 
 def main_screen_commands(main) -> Iterable[SystemCommand]:

@@ -34,6 +34,10 @@ class ViewOptions:
     pareto: str = "penalised"    # 'penalised' | 'raw' (Pareto plot axes, key p)
     sort: str | None = None      # table column key, optionally ':desc'
 
+    def next_quantity(self) -> str:
+        """The profile quantity after the current one (key ``t``), cycling through QUANTITY_ORDER."""
+        return QUANTITY_ORDER[(QUANTITY_ORDER.index(self.quantity) + 1) % len(QUANTITY_ORDER)]
+
 
 VIEW_KEYS = ("source", "design_a", "design_b", "quantity", "joint", "sort", "pareto")
 

@@ -56,6 +56,12 @@ def test_overrides_settings_and_view():
                       ({"sort": "speed"}, "sort"), ({"nope": "1"}, "nope")):
         with pytest.raises(ValueError, match=name):
             overrides.apply_overrides(Settings(), bad)
+    v = overrides.ViewOptions()
+    seen = [v.quantity]
+    for _ in overrides.QUANTITY_ORDER:
+        v.quantity = v.next_quantity()
+        seen.append(v.quantity)
+    assert seen == list(overrides.QUANTITY_ORDER) + [overrides.QUANTITY_ORDER[0]]   # t cycles
     assert overrides.parse_set(["a=1", " b = x "]) == {"a": "1", "b": "x"}
     with pytest.raises(ValueError, match="name=value"):
         overrides.parse_set(["a"])
