@@ -39,14 +39,24 @@ import numpy as np
 
 from . import browning as _browning
 from . import pareto as _pareto
+from .parameters import PARAMETERS, PLACEMENT_ROWS
+
+
+def _default(name: str):
+    """The parameter table's default of setting ``name`` (written only there)."""
+    return PARAMETERS[name].default
+
+
+#: Upper bound of η (the parameter table's ``regen_efficiency`` maximum): the study's largest η.
+_ETA_MAX = PARAMETERS["regen_efficiency"].maximum
 
 # --------------------------------------------------------------------------------------------
 # parameters and presets
 
 #: Regeneration efficiencies η of the study's sweep (Paretofront_Regeneration_Plot.py).
-STUDY_ETA_SWEEP = (0.0, 0.30, 0.37, 0.50, 0.65)
+STUDY_ETA_SWEEP = (0.0, 0.30, 0.37, 0.50, _ETA_MAX)
 #: η reported by ``solver reproduce`` (keys "0.30", "0.65").
-REPORTED_ETAS = (0.30, 0.65)
+REPORTED_ETAS = (0.30, _ETA_MAX)
 FRONT_CHOICES = ("hand", "computed")
 #: One-line legend of the configuration labels (the study's naming).
 LABEL_LEGEND = ("labels: hip letter A B C D E = 70 60 50 40 30 N·m peak-torque limit, knee letter "
@@ -71,8 +81,8 @@ class UnitPlacement:
 
 #: The study's placements (Paretofront_AddingMass_Plots.py; paper's placement table), per side.
 STUDY_PLACEMENTS = {
-    "bi": UnitPlacement(4.5, 1.0, 0.23, 0.9, 0.18),
-    "mono": UnitPlacement(3.0, 2.5, 0.30, 0.9, 0.18),          # knee unit at the knee (typical)
+    "bi": UnitPlacement(*PLACEMENT_ROWS["bi"][0]),              # the parameter table's rows
+    "mono": UnitPlacement(*PLACEMENT_ROWS["mono_knee"][0]),     # knee unit at the knee (typical)
     "mono_thigh": UnitPlacement(3.0, 2.5, 0.20, 0.9, 0.18),    # knee unit on the thigh near the hip
     "mono_shank": UnitPlacement(3.0, 1.0, 0.23, 2.4, 0.13),    # knee unit on the upper shank
 }
@@ -112,7 +122,7 @@ class StudyParameters:
         Name of the preset these values started from ('study', 'consistent' or 'custom').
     motor_peak_torque_nm, rotor_inertia_kg_m2 : float
         Motor peak torque T_m (N = T_limit/T_m) and rotor inertia I_m (Maxon EC90 values of the
-        study: 2 N·m, 5.06e-4 kg·m²).
+        study; defaults from the parameter table, docs/calculator.md#settings).
     rotors_per_joint : float
         Reflected rotor inertias I_m·N² counted per joint in the segment inertia: 1 in the study's
         code (one motor for two legs), 2 when each leg's actuator is counted (consistent).
@@ -122,7 +132,7 @@ class StudyParameters:
         Hip-to-knee distance added to the shank CoM (0.52 m in the study's code; 0.40 m, the
         generic OpenSim femur, in the consistent preset).
     leg_inertia_kg_m2 : float
-        Unloaded leg inertia I_leg of Browning et al. (2007): 2.52 kg·m².
+        Unloaded leg inertia I_leg of Browning et al. (2007) (the parameter table's default).
     browning_variant : str
         'verbatim' (the study: regression lines with their intercepts) or 'anchored' (no penalty
         for a device without mass and inertia) — see :mod:`exopareto.calculator.browning`.
@@ -142,9 +152,9 @@ class StudyParameters:
         Mono thigh CoM used in the MAF's inertia (0.20 m in the study's code, although the
         penalty uses 0.30 m); None = the placement's own CoM (consistent).
     maf_regen_efficiency : float
-        η of the MAF "with regeneration" (0.65): P_dis·(1 − η).
+        η of the MAF "with regeneration" (the upper bound of ``regen_efficiency``): P_dis·(1 − η).
     selection_regen_efficiency : float
-        η of ``power_regen_065_w_per_kg`` in the case study (0.65).
+        η of ``power_regen_065_w_per_kg`` in the case study (the upper bound of ``regen_efficiency``).
     tukey_outliers : bool
         Drop Tukey outliers (beyond 1.5·IQR of the trials) per configuration before the means of
         configuration figures (the study's ``pareto_avg_std_energy``); never for ideal devices
@@ -159,12 +169,12 @@ class StudyParameters:
     """
 
     preset: str = "study"
-    motor_peak_torque_nm: float = 2.0
-    rotor_inertia_kg_m2: float = 5.06e-4
+    motor_peak_torque_nm: float = _default("motor_peak_torque_nm")
+    rotor_inertia_kg_m2: float = _default("rotor_inertia_kg_m2")
     rotors_per_joint: float = 1.0
     sides: float = 2.0
     thigh_length_m: float = 0.52
-    leg_inertia_kg_m2: float = 2.52
+    leg_inertia_kg_m2: float = _default("unloaded_leg_inertia_kg_m2")
     browning_variant: str = "verbatim"
     placements: dict = field(default_factory=lambda: dict(STUDY_PLACEMENTS))
     maf_muscle_efficiency: float = 0.41
@@ -174,8 +184,8 @@ class StudyParameters:
                                                                  "thigh": 125.07})
     maf_mass_multiplier: float = 4.0
     maf_mono_thigh_com_m: float | None = 0.20
-    maf_regen_efficiency: float = 0.65
-    selection_regen_efficiency: float = 0.65
+    maf_regen_efficiency: float = _ETA_MAX
+    selection_regen_efficiency: float = _ETA_MAX
     tukey_outliers: bool = True
     sd_ddof: int = 0
     fronts: str = "hand"
@@ -222,7 +232,8 @@ STUDY = StudyParameters()
 
 #: Our corrected choices (docs/calculator.md "Presets", each quirk's consistent alternative).
 CONSISTENT = StudyParameters(
-    preset="consistent", rotors_per_joint=2.0, thigh_length_m=0.40, browning_variant="anchored",
+    preset="consistent", rotors_per_joint=2.0, thigh_length_m=_default("thigh_length_m"),
+    browning_variant=_default("browning_variant"),
     maf_beta_w_per_kg={"foot": 14.8, "shank": 5.6, "thigh": 5.6, "waist": 3.3},
     maf_mass_multiplier=2.0, maf_mono_thigh_com_m=None, tukey_outliers=False, sd_ddof=1,
     fronts="computed")
@@ -332,7 +343,7 @@ def placement_improvement_pct(reduction_penalised_alt, reduction_penalised_typic
 # inertias and the Browning penalty
 
 
-def segment_inertias_kg_m2(ratio_hip, ratio_knee, placement: UnitPlacement, rotor_inertia_kg_m2=5.06e-4,
+def segment_inertias_kg_m2(ratio_hip, ratio_knee, placement: UnitPlacement, rotor_inertia_kg_m2=_default("rotor_inertia_kg_m2"),
                            rotors_per_joint=1.0, sides=2.0, thigh_length_m=0.52, thigh_com_m=None):
     """Thigh and shank inertias about the hip of a device on both legs (kg·m²).
 
@@ -366,7 +377,7 @@ def segment_inertias_kg_m2(ratio_hip, ratio_knee, placement: UnitPlacement, roto
 
 
 def browning_penalty_w_per_kg(placement: UnitPlacement, i_thigh_kg_m2, i_shank_kg_m2, unassisted_w_per_kg,
-                              sides=2.0, leg_inertia_kg_m2=2.52, variant="verbatim"):
+                              sides=2.0, leg_inertia_kg_m2=_default("unloaded_leg_inertia_kg_m2"), variant="verbatim"):
     """Browning et al. (2007) change of metabolic rate ΔMC of carrying a device (W/kg).
 
         ΔMC = 0.045·m_waist + 0.075·m_thigh + ((−0.74 + 1.81·I_r,thigh)·U − U)
@@ -608,7 +619,7 @@ def _median_iqr_dict(values) -> dict:
 def condition_figures(cg, params: StudyParameters, with_fronts: bool = False) -> dict:
     """The study's post-processing figures of one condition grid (keys of ``solver reproduce``).
 
-    ``cg`` is a :class:`exopareto.calculator.core.ConditionGrid`. With ``with_fronts`` the dict
+    ``cg`` is a :class:`exopareto.calculator.grid.ConditionGrid`. With ``with_fronts`` the dict
     also carries ``_fronts`` (the member lists used), for the report and the docs.
     """
     tk, ddof = params.tukey_outliers, params.sd_ddof
@@ -735,7 +746,7 @@ def _design_selection(cg, dev: _Device, params: StudyParameters, device: str, la
 
 
 def reproduce(grid, params: StudyParameters = STUDY, conditions=("noload", "loaded")) -> dict:
-    """``solver reproduce``'s JSON object for a loaded :class:`~exopareto.calculator.core.Grid`.
+    """``solver reproduce``'s JSON object for a loaded :class:`~exopareto.calculator.grid.Grid`.
 
     Keys: ``preset``, ``source``, and per condition the keys of :func:`condition_figures`;
     a condition the source does not have is ``null``.
@@ -778,11 +789,11 @@ def flatten_figures(c: dict | None) -> list[tuple[str, str]]:
             rows.append((f"regeneration improvement % {dev}, η = {eta}", _mi_text(v)))
     for name, v in c["maf_w_per_kg"].items():
         rows.append((f"MAF W/kg {name}", _pm_text(v)))
-        rows.append((f"MAF W/kg {name}, regeneration η = 0.65", _pm_text(v, "regen_mean", "regen_sd")))
+        rows.append((f"MAF W/kg {name}, regeneration η = {_ETA_MAX:.2f}", _pm_text(v, "regen_mean", "regen_sd")))
     for name, v in c["selection"].items():
         rows.append((f"{name} R_pen %", _pm_text(v["reduction_pen_pct"])))
         rows.append((f"{name} power W/kg", _pm_text(v["power_w_per_kg"])))
-        rows.append((f"{name} power η = 0.65 W/kg", _pm_text(v["power_regen_065_w_per_kg"])))
+        rows.append((f"{name} power η = {_ETA_MAX:.2f} W/kg", _pm_text(v["power_regen_065_w_per_kg"])))
     for dev in ("mono", "bi"):
         nd = c["non_dominated_penalised"][dev]
         rows.append((f"non-dominated (penalised) {dev}", "n/a" if nd is None else " ".join(nd)))

@@ -101,7 +101,7 @@ def format_text(rep: dict) -> str:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from exopareto.calculator.core import load_grid
+    from exopareto.calculator.grid import load_grid
     from exopareto.calculator.study import preset, reproduce
     from exopareto.store import default_db_path
 

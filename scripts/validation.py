@@ -116,7 +116,7 @@ def _study_section(db: Path) -> str:
     """Markdown: `solver reproduce` for both sources and presets, side by side."""
     import dataclasses
 
-    from exopareto.calculator.core import load_grid
+    from exopareto.calculator.grid import load_grid
     from exopareto.calculator.study import CONSISTENT, STUDY, STUDY_HAND_FRONTS, flatten_figures, reproduce
 
     runs = []

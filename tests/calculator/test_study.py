@@ -165,7 +165,7 @@ EXPECTED_KEYS = {"ideal_reduction_pct", "efficiency_loss_pct", "placement_improv
 
 @pytest.fixture(scope="module")
 def ref_grid(reference_db):
-    from exopareto.calculator.core import load_grid
+    from exopareto.calculator.grid import load_grid
 
     return load_grid(reference_db, "reference")
 
