@@ -65,7 +65,10 @@ def main(argv: list[str] | None = None) -> int:
         from exopareto.datasets.errors import DataError
         from exopareto.store import StoreError
 
-        if args.traceback or not isinstance(exc, (DataError, StoreError, ValueError, FileNotFoundError)):
+        from exopareto.solver.opensim_model import OpenSimMissingError
+
+        if args.traceback or not isinstance(exc, (DataError, StoreError, ValueError, FileNotFoundError,
+                                                  OpenSimMissingError)):
             raise
         print(f"error: {exc}", file=sys.stderr)
         return 2

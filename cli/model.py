@@ -20,6 +20,8 @@ def register(subparsers) -> None:
     info.add_argument("--variant", default=DEFAULT_VARIANT, choices=sorted(VARIANTS),
                       help=f"model variant (default {DEFAULT_VARIANT})")
     info.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    info.add_argument("--model", help="an OpenSim .osim instead of MyoLeg (extra [opensim]): its actuated "
+                                      "coordinates, muscles, crossings and parameters")
     info.set_defaults(func=run_info)
 
 
@@ -53,6 +55,8 @@ def format_table(info: dict) -> str:
 
 
 def run_info(args) -> int:
+    if getattr(args, "model", None):
+        return _run_opensim_info(args)
     from exopareto.solver.model import get_model
 
     info = get_model(args.variant).info()
@@ -60,4 +64,21 @@ def run_info(args) -> int:
         print(json.dumps(info, indent=2))
     else:
         print(format_table(info))
+    return 0
+
+
+def _run_opensim_info(args) -> int:
+    from exopareto.solver.opensim_model import get_opensim_model
+
+    info = get_opensim_model(args.model).info()
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(f"model {info['model']} ({info['file']}), OpenSim {info['opensim_version']}")
+    print(f"actuated coordinates: {', '.join(info['dofs'])}")
+    print(f"{'muscle':<14} {'F0 [N]':>8} {'l_opt [cm]':>10} {'l_Ts [cm]':>9} {'α0 [°]':>7}  crosses")
+    for m in info["muscles"]:
+        print(f"{m:<14} {info['max_isometric_force_n'][m]:>8.0f} {100 * info['optimal_fiber_length_m'][m]:>10.2f} "
+              f"{100 * info['tendon_slack_length_m'][m]:>9.2f} "
+              f"{info['pennation_at_optimal_rad'][m] * 57.29577951308232:>7.1f}  {'+'.join(info['crosses'][m])}")
     return 0

@@ -356,3 +356,16 @@ def test_mono_saves_at_least_bi_on_whole_body_model(grid_results):
     assert len(pairs) == 26
     for h, k in pairs:
         assert sc[("mono", h, k)] <= sc[("bi", h, k)] + 1e-9, (h, k)
+
+
+def test_cli_model_info_with_model(capsys):
+    _need_opensim()
+    import json
+
+    from exopareto import cli
+
+    assert cli.main(["model", "info", "--model", str(EXAMPLE / "model/subject01.osim"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["dofs"][:3] == ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]
+    assert info["crosses"]["gastroc_l"] == ["knee_angle_l", "ankle_angle_l"]
+    assert info["tendon_slack_length_m"]["soleus_r"] > info["optimal_fiber_length_m"]["soleus_r"]
