@@ -369,3 +369,19 @@ def test_cli_model_info_with_model(capsys):
     assert info["dofs"][:3] == ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]
     assert info["crosses"]["gastroc_l"] == ["knee_angle_l", "ankle_angle_l"]
     assert info["tendon_slack_length_m"]["soleus_r"] > info["optimal_fiber_length_m"]["soleus_r"]
+
+
+def test_grid_computes_geometry_once_per_trial(otrial, monkeypatch):
+    """Real data: a grid (and a second grid on the same trial) evaluates the geometry once."""
+    from exopareto.solver.grid import standard_grid
+    from exopareto.solver.opensim_model import OpenSimModel
+    from exopareto.solver.opensim_simulate import simulate_opensim_trial
+
+    fresh = OpenSimModel(EXAMPLE / "model" / "subject01.osim")
+    calls = []
+    real = fresh._lengths_and_dldq
+    monkeypatch.setattr(fresh, "_lengths_and_dldq", lambda q, idx: (calls.append(1), real(q, idx))[1])
+    configs = standard_grid(None)
+    simulate_opensim_trial(otrial, configs + configs[1:20], model=fresh)   # > CONFIG_CHUNK: 2 batches
+    simulate_opensim_trial(otrial, configs[:5], model=fresh)
+    assert len(calls) == otrial.q.shape[0]                                  # one evaluation per frame
