@@ -21,9 +21,10 @@ Conventions and methods (docs/model.md, "OpenSim models"):
 - Musculotendon length ``L`` = ``Muscle.getLength`` after ``realizePosition``. Moment arm
   ``r = −∂L/∂q`` by central differences of ``L`` (step :data:`FD_STEP`), which is what OpenSim's
   ``computeMomentArm`` returns for a path whose length depends on q alone (checked in
-  tests/solver/test_opensim_model.py to < 1e-7 m); one ``realizePosition`` per perturbation gives
-  all muscles at once (≈ 13 realisations per frame for 6 coordinates, instead of one
-  ``computeMomentArm`` call per muscle × coordinate).
+  tests/solver/test_opensim.py to < 1e-7 m); one ``realizePosition`` per perturbation serves
+  every muscle (13 realisations per frame for 6 coordinates, instead of one ``computeMomentArm``
+  call per muscle × coordinate), and only the muscles crossing the perturbed coordinate are
+  re-evaluated; the others' moment arm about it is exactly 0.
 - Actuated coordinates: the unlocked coordinates about which some muscle has a moment arm larger
   than :data:`CROSSING_THRESHOLD_M` at one of a few probe poses (for gait10dof: hip, knee and ankle
   of both legs; the pelvis and lumbar coordinates carry no muscle and are left to the residuals).
@@ -236,24 +237,36 @@ class OpenSimModel:
             self._model.assemble(s)
         self._model.realizePosition(s)
 
-    def _lengths(self) -> np.ndarray:
+    def _lengths(self, which=None) -> np.ndarray:
         s = self._state
-        return np.array([mu.getLength(s) for mu in self._muscles])
+        muscles = self._muscles if which is None else [self._muscles[i] for i in which]
+        return np.array([mu.getLength(s) for mu in muscles])
 
-    def _lengths_and_dldq(self, q: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """L (m,) at pose q (all coordinates) and ∂L/∂q (m, len(idx)) by central differences."""
+    def _lengths_and_dldq(self, q: np.ndarray, idx: np.ndarray, crossing: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """L (m,) at pose q (all coordinates) and ∂L/∂q (m, len(idx)) by central differences.
+
+        ``crossing`` (m, len(idx)) bool: evaluate only the muscles that cross each coordinate (the
+        others' ∂L/∂q is set to 0), which cuts the path-length evaluations about 3× for gait10dof.
+        """
         self._set_pose(q)
         length = self._lengths()
-        d = np.empty((length.size, idx.size))
+        d = np.zeros((length.size, idx.size))
         for col, j in enumerate(idx):
+            which = None if crossing is None else np.flatnonzero(crossing[:, col])
+            if which is not None and which.size == 0:
+                continue
             qp = q.copy()
             qp[j] += FD_STEP
             self._set_pose(qp)
-            lp = self._lengths()
+            lp = self._lengths(which)
             qp[j] -= 2 * FD_STEP
             self._set_pose(qp)
-            lm = self._lengths()
-            d[:, col] = (lp - lm) / (2 * FD_STEP)
+            lm = self._lengths(which)
+            if which is None:
+                d[:, col] = (lp - lm) / (2 * FD_STEP)
+            else:
+                d[which, col] = (lp - lm) / (2 * FD_STEP)
         return length, d
 
     def _probe_crossings(self) -> np.ndarray:
@@ -332,7 +345,7 @@ class OpenSimModel:
         length = np.empty((n, nm))
         dldq = np.empty((n, nm, k))
         for f in range(n):
-            length[f], dldq[f] = self._lengths_and_dldq(q[f].copy(), self._dof_idx)
+            length[f], dldq[f] = self._lengths_and_dldq(q[f].copy(), self._dof_idx, self.crosses)
         # Coordinates not actuated still move the muscles (e.g. none in gait10dof): their speeds
         # enter the lengthening velocity only through actuated ones, by construction of `crosses`.
         velocity = np.einsum("nmk,nk->nm", dldq, qd[:, self._dof_idx])
