@@ -37,7 +37,8 @@ def _replace_block(path: Path, name: str, body: str) -> None:
 
 
 def crosscheck_section(data) -> str:
-    from exopareto.solver.opensim_validation import assisted_grid_comparison, crosscheck
+    from exopareto.solver.opensim_validation import (MEASURED_CMC_CPU_S, MEASURED_CMC_WALL_S,
+                                                     assisted_grid_comparison, crosscheck)
 
     res = crosscheck(data, live=True, cmc=True, repeats=3)
     d = res["details"]
@@ -103,10 +104,12 @@ def crosscheck_section(data) -> str:
           f"{t['exopareto']:.3f} s (model + coordinates {sp['model_and_coordinates']:.3f}, geometry "
           f"{sp['geometry']:.3f}, QP {t['exopareto_solve']:.4f}) → **{t['opensim_so'] / t['exopareto']:.1f}×** "
           f"end to end (target ≥ 5×) and **{t['opensim_so'] / t['exopareto_solve']:.0f}×** for the solve alone "
-          "(target ≥ 100×). OpenSim CMC on the same cycle (`python benchmarks/opensim_compare.py --cmc`, "
-          "measured 2026-12-17 with the machine shared by other jobs, load ≈ 11 on 2 cores): 187 CPU-s "
-          "(690 s wall; the example's README: about 100 CPU-s) — ≈ 350× exopareto's end-to-end CPU time on "
-          "this cycle; `benchmarks/grid.py` now uses the 187 s for its CMC ratio.", ""]
+          f"(target ≥ 100×); in CPU time {d['opensim_so']['cpu_s'] / d['exopareto_cpu_s']:.1f}× end to end "
+          f"(exopareto {d['exopareto_cpu_s']:.3f} CPU-s). OpenSim CMC on the same cycle (`python "
+          "benchmarks/opensim_compare.py --cmc`, measured 2026-12-17 with the machine shared by other jobs, "
+          f"load ≈ 11 on 2 cores): {MEASURED_CMC_CPU_S:.0f} CPU-s ({MEASURED_CMC_WALL_S:.0f} s wall; the "
+          f"example's README: about 100 CPU-s) — ≈ {MEASURED_CMC_CPU_S / d['exopareto_cpu_s']:.0f}× exopareto's "
+          "end-to-end CPU time on this cycle; `benchmarks/grid.py` now uses the 187 s for its CMC ratio.", ""]
 
     g = assisted_grid_comparison(data)
     u = g["unassisted_w_per_kg"]

@@ -49,6 +49,11 @@ EXAMPLE_RESERVE_OPTIMAL_FORCE_NM = 1.0
 SO_ACTIVATION_EXPONENT = 2
 SO_CONVERGENCE = 1e-4
 SO_MAX_ITERATIONS = 100
+#: OpenSim 4.6 CMC on this example's cycle, measured with ``python benchmarks/opensim_compare.py
+#: --cmc`` on 2026-12-17 (this 2-core machine, shared with other jobs: load ≈ 11): 187 CPU-s,
+#: 690 s wall (the example's README: about 100 CPU-s). Used by docs; CMC is not run in tests.
+MEASURED_CMC_CPU_S = 187.0
+MEASURED_CMC_WALL_S = 690.0
 
 
 @dataclass(frozen=True)
