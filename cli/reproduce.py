@@ -63,7 +63,7 @@ def _mi(d: dict | None) -> str:
 
 def format_text(rep: dict) -> str:
     """The reproduction as short text tables (same figures as the JSON)."""
-    from exopareto.calculator.study import LABEL_LEGEND
+    from exopareto.calculator.study import LABEL_LEGEND, REPORTED_ETAS
 
     lines = [f"reference study post-processing — source {rep['source']}, preset {rep['preset']}",
              LABEL_LEGEND,
@@ -93,7 +93,7 @@ def format_text(rep: dict) -> str:
             lines.append(f"  MAF W/kg {name}: {_fmt(m)}; with regeneration {_fmt(m, ('regen_mean', 'regen_sd'))}")
         for name, s in c["selection"].items():
             lines.append(f"  {name}: R_pen % {_fmt(s['reduction_pen_pct'])}, power {_fmt(s['power_w_per_kg'])}, "
-                         f"power η=0.65 {_fmt(s['power_regen_065_w_per_kg'])} W/kg")
+                         f"power η={REPORTED_ETAS[-1]:.2f} {_fmt(s['power_regen_065_w_per_kg'])} W/kg")
         nd = c["non_dominated_penalised"]
         for dev in ("mono", "bi"):
             lines.append(f"  non-dominated (penalised) {dev}: " + ("n/a" if nd[dev] is None else " ".join(nd[dev])))
