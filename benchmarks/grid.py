@@ -34,8 +34,10 @@ def main() -> int:
     ap.add_argument("--db", type=Path)
     ap.add_argument("--cmc-seconds", type=float, default=CMC_SECONDS_PER_CYCLE,
                     help="OpenSim CMC time per gait cycle, s (default: measured, Gait10dof18musc)")
+    ap.add_argument("--no-reactions", action="store_true",
+                    help="skip the joint reaction forces (for the cost of computing and storing them)")
     args = ap.parse_args()
-    opts = SolverOptions(n_frames=args.frames)
+    opts = SolverOptions(n_frames=args.frames, joint_reactions=not args.no_reactions)
     db = args.db or Path(tempfile.mkdtemp()) / "bench.duckdb"
 
     from exopareto.datasets import bonab2021
@@ -54,7 +56,7 @@ def main() -> int:
     self_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     print(f"grid: {n} simulations ({summary['trials']} trials × {summary['configurations_per_trial']} configs), "
-          f"{opts.n_frames} frames each, jobs={args.jobs}")
+          f"{opts.n_frames} frames each, jobs={args.jobs}, joint reactions {'on' if opts.joint_reactions else 'off'}")
     print(f"total wall time      {wall:8.2f} s  (load {summary['load_s']:.2f}, solve {summary['solve_s']:.2f}, "
           f"write {summary['write_s']:.2f})")
     print(f"simulations/s        {n / wall:8.1f}")

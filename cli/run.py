@@ -19,6 +19,9 @@ def cmd_run(args) -> int:
     opts = solver_options(args)
     cfg = configuration(args.device, args.hip, args.knee)
     configs = [UNASSISTED] if cfg.device == "none" else [UNASSISTED, cfg]
+    if args.grf is not None and (getattr(args, "model", None) or not (args.kinematics or args.moments)):
+        raise ValueError("--grf needs your own OpenSim files (--kinematics/--moments) on the MyoLeg model (not "
+                         "--model); the study data has no GRF, so it is estimated (docs/reactions.md)")
     if getattr(args, "model", None):
         from exopareto.solver.opensim_simulate import simulate_opensim_trial
 
@@ -51,12 +54,49 @@ def _print(res, args, opts) -> int:
     order = ["source", "subject_id", "trial", "condition", "device", "label", "hip_limit_nm", "knee_limit_nm",
              "metabolic_w_per_kg", "metabolic_reduction_pct", "mode"]
     out = {k: out[k] for k in order} | {k: v for k, v in out.items() if k not in order}
+    if getattr(res, "reaction_n", None) is not None:
+        out["joint_reaction_peaks"] = reaction_peaks_report(res)
     if args.json:
         print(json.dumps(out, indent=2, default=lambda v: None if isinstance(v, float) and math.isnan(v) else v))
     else:
+        peaks = out.pop("joint_reaction_peaks", None)
         for k, v in out.items():
             print(f"{k:32s} {v:.4g}" if isinstance(v, float) else f"{k:32s} {v}")
+        if peaks:
+            print(f"joint reaction peaks over the cycle (N, BW = body weight {peaks['body_weight_n']:.1f} N; "
+                  f"GRF {peaks['grf']}):")
+            for joint, dirs in peaks["cycle"].items():
+                for direction, p in dirs.items():
+                    ch = p["change_pct_vs_unassisted"]
+                    print(f"  {joint:15s} {direction:19s} {p['peak_n']:8.1f} N {p['peak_bw']:6.2f} BW"
+                          + (f" {ch:+7.1f} % vs unassisted" if ch is not None else ""))
     return 0
+
+
+def reaction_peaks_report(res) -> dict:
+    """Peak joint reactions of the last configuration of ``res`` (the design; configuration 0 is the
+    unassisted baseline): per phase ('cycle' and the Perry phases), joint and direction — peak
+    magnitude (N, BW), signed value, where (% gait cycle) and % change vs unassisted."""
+    from exopareto.solver import reactions
+
+    geo = res.reaction_geometry
+    pk = reactions.reaction_peaks(res.reaction_n, res.muscle_reaction_n, res.gait_pct, res.trial.toe_off_pct)
+    bw = geo.body_weight_n
+    out: dict = {"body_weight_n": bw, "grf": "estimated" if geo.grf_estimated else "measured"}
+    order = ["cycle"] + [p for p in reactions.PEAK_PHASES if p != "cycle"]
+    for phase in order:
+        k = reactions.PEAK_PHASES.index(phase)
+        block = out.setdefault(phase, {})
+        for j, joint in enumerate(reactions.JOINTS):
+            for d, direction in enumerate(reactions.DIRECTIONS):
+                peak, base = float(pk.peak_n[-1, j, d, k]), float(pk.peak_n[0, j, d, k])
+                block.setdefault(joint, {})[direction] = {
+                    "peak_n": peak, "peak_bw": peak / bw, "peak_signed_n": float(pk.signed_n[-1, j, d, k]),
+                    "peak_gait_pct": float(pk.gait_pct[-1, j, d, k]),
+                    "muscle_peak_n": float(pk.muscle_peak_n[-1, j, d, k]),
+                    "unassisted_peak_n": base,
+                    "change_pct_vs_unassisted": (100.0 * (peak - base) / base) if base > 0 else None}
+    return out
 
 
 def _tension(args) -> dict:
@@ -89,10 +129,15 @@ def _opensim_trial(args, opts):
                if getattr(args, n) is None]
     if missing:
         raise ValueError(f"with OpenSim files, also give {', '.join(missing)}")
-    return trial_from_opensim(args.kinematics, args.moments, start_s=args.start_s, end_s=args.end_s,
-                              subject_id=args.subject or "lab", trial=args.trial or 1,
-                              condition=args.condition or "noload", body_mass_kg=args.mass_kg,
-                              toe_off_s=args.toe_off_s, side=args.side, n_frames=opts.n_frames)
+    trial = trial_from_opensim(args.kinematics, args.moments, start_s=args.start_s, end_s=args.end_s,
+                               subject_id=args.subject or "lab", trial=args.trial or 1,
+                               condition=args.condition or "noload", body_mass_kg=args.mass_kg,
+                               toe_off_s=args.toe_off_s, side=args.side, n_frames=opts.n_frames)
+    if args.grf is not None:
+        from exopareto.datasets.grf import with_external_loads
+
+        trial = with_external_loads(trial, args.grf, start_s=args.start_s, end_s=args.end_s, side=args.side)
+    return trial
 
 
 def add_model_argument(g) -> None:
@@ -123,5 +168,7 @@ def register(sub) -> None:
                    help="body mass (without load), kg (with --model: default the model's total mass)")
     g.add_argument("--toe-off-s", dest="toe_off_s", type=float, help="toe-off of that leg, s (else estimated)")
     g.add_argument("--side", choices=["r", "l"], default="r", help="leg of the coordinates (default r)")
+    g.add_argument("--grf", type=Path, help="OpenSim ExternalLoads .xml (+ the .mot it names): the measured GRF "
+                                            "on calcn_<side> for the joint reactions (else estimated)")
     add_solver_options(p)
     p.set_defaults(func=cmd_run)

@@ -14,9 +14,9 @@ import importlib
 from .errors import DataError
 from .trial import CONDITIONS, Trial
 
-__all__ = ["DataError", "Trial", "CONDITIONS", "bonab2021", "opensim", "smoothing"]
+__all__ = ["DataError", "Trial", "CONDITIONS", "bonab2021", "grf", "opensim", "phases", "smoothing"]
 
-_SUBMODULES = ("bonab2021", "opensim", "smoothing")
+_SUBMODULES = ("bonab2021", "grf", "opensim", "phases", "smoothing")
 
 
 def __getattr__(name: str):

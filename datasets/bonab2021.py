@@ -413,6 +413,7 @@ def load_trials(data_dir: str | os.PathLike | None = None, n_frames: int | None 
             knee_moment_nm=values[(cond, "knee", "moment")][:, j].copy(),
             source=f"bonab2021:{root} " + " ".join(files) + f" column {j} + {TRIALS_CSV}",
             notes=tuple(notes),
+            carried_load_kg=max(0.0, float(r["mass_in_source_kg"]) - float(r["body_mass_kg"])),
         ))
     return trials
 

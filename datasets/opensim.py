@@ -251,7 +251,8 @@ def trial_from_opensim(kinematics_path: str | os.PathLike, moments_path: str | o
     cycle) or ``toe_off_pct``; if neither is given it is estimated from the knee-flexion velocity
     peak (``toe_off_estimated`` = True). ``in_degrees`` overrides the kinematics header; when the
     header has no ``inDegrees`` line and no override is given, degrees are assumed if any angle in
-    the cycle exceeds π in magnitude.
+    the cycle exceeds π in magnitude. A measured GRF (OpenSim ExternalLoads) is attached with
+    :func:`exopareto.datasets.grf.with_external_loads`.
     """
     kin = read_storage(kinematics_path)
     mom = read_storage(moments_path)

@@ -37,6 +37,13 @@ class Trial:
     knee_moment_nm: np.ndarray
     source: str = ""            #: file(s) the trial came from
     notes: tuple[str, ...] = field(default_factory=tuple)  #: processing notes (e.g. estimated toe-off)
+    #: Load carried on the torso (kg), 0 when unloaded: bonab2021 loaded trials carry ≈ 38 kg
+    #: (``mass_in_source_kg − body_mass_kg``). Weight on the feet = (body mass + load)·g.
+    carried_load_kg: float = 0.0
+    #: Measured ground reaction force on the primary leg's foot (n_frames, 3) N, OpenSim ground
+    #: axes (x forward = walking direction, y up, z to the right), or None when the data has
+    #: none (the solver then estimates it, :mod:`exopareto.datasets.grf`).
+    grf_n: np.ndarray | None = None
 
     @property
     def key(self) -> tuple[str, int, str]:

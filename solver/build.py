@@ -19,7 +19,7 @@ from exopareto import store
 from exopareto.datasets import bonab2021
 from exopareto.datasets.trial import Trial
 
-from . import __version__
+from . import __version__, reactions
 from .grid import Configuration, standard_grid
 from .simulate import SolverOptions, TrialResults, muscle_parameters, profile_indices, simulate_trial
 
@@ -33,6 +33,27 @@ class TrialFrames:
     simulations: list[dict]
     profiles: dict[str, np.ndarray]
     activations: dict[str, np.ndarray]
+    reaction_profiles: dict[str, np.ndarray] | None = None   #: wide, as table reaction_profiles
+    reaction_peaks: dict[str, np.ndarray] | None = None      #: long, codes for joint/direction/phase
+
+
+def reaction_columns(res: TrialResults, idx: np.ndarray, pct: np.ndarray) -> tuple[dict, dict]:
+    """Reaction profile rows (at the profile frames ``idx``) and per-phase peak rows (over every
+    solver frame) of a trial's results; joint/direction/phase as integer codes into
+    reactions.JOINTS / DIRECTIONS / PEAK_PHASES."""
+    c = len(res.configs)
+    prof = {"sim_key": np.repeat(np.arange(c), idx.size), "gait_pct": np.tile(pct, c)}
+    for j, joint in enumerate(reactions.JOINTS):
+        for d, direction in enumerate(reactions.DIRECTIONS):
+            prof[f"{joint}_{direction}_n"] = res.reaction_n[:, idx, j, d].ravel()
+            prof[f"{joint}_{direction}_muscle_n"] = res.muscle_reaction_n[:, idx, j, d].ravel()
+    pk = reactions.reaction_peaks(res.reaction_n, res.muscle_reaction_n, res.gait_pct, res.trial.toe_off_pct)
+    nj, nd, nph = len(reactions.JOINTS), len(reactions.DIRECTIONS), len(reactions.PEAK_PHASES)
+    grid = np.indices((c, nj, nd, nph)).reshape(4, -1)
+    peaks = {"sim_key": grid[0], "joint_idx": grid[1], "direction_idx": grid[2], "phase_idx": grid[3],
+             "peak_n": pk.peak_n.ravel(), "peak_signed_n": pk.signed_n.ravel(),
+             "peak_gait_pct": pk.gait_pct.ravel(), "muscle_peak_n": pk.muscle_peak_n.ravel()}
+    return prof, peaks
 
 
 def results_to_frames(res: TrialResults, step_pct: float = 1.0) -> TrialFrames:
@@ -72,7 +93,8 @@ def results_to_frames(res: TrialResults, step_pct: float = 1.0) -> TrialFrames:
         "metabolic_w": res.muscle_metabolic_w[:, idx, :].transpose(0, 2, 1).ravel(),
     }
     sims = [dict(s, sim_key=i) for i, s in enumerate(res.scalars)]
-    return TrialFrames(sims, prof, acts)
+    rprof, rpeaks = reaction_columns(res, idx, pct) if res.reaction_n is not None else (None, None)
+    return TrialFrames(sims, prof, acts, rprof, rpeaks)
 
 
 def _run_one(args) -> TrialFrames:
@@ -108,6 +130,29 @@ def run_grid(trials: list[Trial], configs: list[Configuration], options: SolverO
             if progress:
                 progress(i + 1, len(work), work[i][0])
     return out
+
+
+def _codes_to_names(df: pl.DataFrame, column: str, names: tuple[str, ...]) -> pl.DataFrame:
+    cat = pl.Series(column, list(names), dtype=pl.Utf8)
+    return df.with_columns(cat.gather(df[f"{column}_idx"]).alias(column)).drop(f"{column}_idx")
+
+
+def merge_reaction_frames(frames: list[TrialFrames]) -> tuple[pl.DataFrame | None, pl.DataFrame | None]:
+    """The reaction_profiles and reaction_peaks frames of trials (sim_key renumbered as in
+    :func:`merge_frames`), or (None, None) when the results carry no reactions."""
+    if not frames or any(f.reaction_profiles is None for f in frames):
+        return None, None
+    profs, peaks, offset = [], [], 0
+    for f in frames:
+        profs.append({k: (v + offset if k == "sim_key" else v) for k, v in f.reaction_profiles.items()})
+        peaks.append({k: (v + offset if k == "sim_key" else v) for k, v in f.reaction_peaks.items()})
+        offset += len(f.simulations)
+    prof_df = pl.DataFrame({k: np.concatenate([p[k] for p in profs]) for k in profs[0]})
+    peak_df = pl.DataFrame({k: np.concatenate([p[k] for p in peaks]) for k in peaks[0]}).fill_nan(None)
+    for col, names in (("joint", reactions.JOINTS), ("direction", reactions.DIRECTIONS),
+                       ("phase", reactions.PEAK_PHASES)):
+        peak_df = _codes_to_names(peak_df, col, names)
+    return prof_df, peak_df
 
 
 def merge_frames(frames: list[TrialFrames], muscles: tuple[str, ...]) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
@@ -149,7 +194,20 @@ def provenance(data_dir: Path, options: SolverOptions, configs: list[Configurati
         "myo_sim_version": myo,
         "python": platform.python_version(),
         "method": "per-frame assisted static optimisation (docs/solver.md#the-per-frame-problem), rigid tendon, dual Newton QP",
+        "joint_reactions": (json.dumps({
+            "method": "Newton's law on each joint's distal subtree; muscle forces along MuJoCo tendon paths",
+            "grf": "estimated from a measured walking GRF normalised by body weight and stance time",
+            "grf_template": _template_source(),
+            "pelvis": "upright, constant velocity (no pelvis acceleration)",
+            "body_weight": "body mass (without load) x 9.81 m/s^2"}) if options.joint_reactions else "off"),
     }
+
+
+def _template_source() -> str:
+    try:
+        return reactions.default_template().source
+    except Exception as exc:  # noqa: BLE001 - provenance only; the solve itself raised already
+        return f"unavailable: {exc}"
 
 
 def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_limits=None, jobs: int = 1,
@@ -167,6 +225,7 @@ def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_l
     frames = run_grid(trials, configs, options, jobs=jobs, progress=progress)
     t_solve = time.perf_counter() - t0 - t_load
     sims, prof, acts = merge_frames(frames, params.names)
+    rprof, rpeaks = merge_reaction_frames(frames)
     muscles_df = pl.DataFrame({
         "muscle": list(params.names),
         "max_isometric_force_n": params.max_isometric_force_n,
@@ -180,7 +239,8 @@ def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_l
     with store.atomic_store(db_path, replacing_source=SOURCE) as con:
         store.upsert_trials(con, trials_frame(trials))
         n = store.replace_source(con, SOURCE, sims, prof, acts, muscles_df,
-                                 provenance(data_dir, options, configs, checksum))
+                                 provenance(data_dir, options, configs, checksum),
+                                 reaction_profiles=rprof, reaction_peaks=rpeaks)
     total = time.perf_counter() - t0
     status = sims.group_by("status").len().sort("status")
     return {

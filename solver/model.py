@@ -130,6 +130,42 @@ class MuscleGeometry:
     passive_force_n: np.ndarray
 
 
+#: Bodies of the right leg whose forces the joint reactions need, proximal to distal; the pelvis is
+#: the proximal segment of the hip. Every other body of the model counts as "outside" (index −1).
+LEG_BODIES = ("pelvis", "femur_r", "patella_r", "tibia_r", "talus_r", "calcn_r", "toes_r")
+
+
+@dataclass(frozen=True)
+class PathGeometry:
+    """Per-frame muscle path points and segment poses (MuJoCo kinematics + ``mj_tendon``).
+
+    World frame of MyoLeg (z up, −y forward, −x to the right) with the pelvis held at its
+    reference pose. n frames, m muscles, P = most path points any muscle can have, B bodies.
+
+    - ``bodies``: names (:data:`LEG_BODIES`); ``body_mass_kg`` (B,) MyoLeg's masses;
+      ``model_mass_kg``: MyoLeg's total mass (every body).
+    - ``com_m`` (n, B, 3): body centres of mass (``xipos``), m.
+    - ``rotation`` (n, B, 3, 3): body orientation (``xmat``; columns = body axes in world).
+    - ``point_m`` (n, m, P, 3): the path points MuJoCo computed (``wrap_xpos``: sites and the
+      tangent points of active wrapping geoms), in path order; ``n_points`` (n, m) how many are
+      valid; ``point_body`` (n, m, P): index into ``bodies`` of the body each point is fixed to
+      (−1 outside the leg or invalid).
+    - ``gravity_m_s2`` (3,): MyoLeg's gravity vector.
+    - ``parent`` (B,): index into ``bodies`` of each body's kinematic parent (−1 for the pelvis).
+    """
+
+    bodies: tuple[str, ...]
+    body_mass_kg: np.ndarray
+    model_mass_kg: float
+    com_m: np.ndarray
+    rotation: np.ndarray
+    point_m: np.ndarray
+    point_body: np.ndarray
+    n_points: np.ndarray
+    gravity_m_s2: np.ndarray
+    parent: np.ndarray
+
+
 def _mujoco():
     import mujoco
 
@@ -455,6 +491,146 @@ class MuscleModel:
             active_force_n=active,
             passive_force_n=passive,
         )
+
+    # ------------------------------------------------------------------ joint-reaction geometry
+    def _path_structure(self):
+        """Static path structure of each muscle's tendon (cached): tendon ids, the leg-body index
+        of every site in path order, MuJoCo geom id → leg-body index, and the most points."""
+        if getattr(self, "_path_struct", None) is not None:
+            return self._path_struct
+        mujoco = _mujoco()
+        m = self.mj_model
+        body_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in LEG_BODIES]
+        if min(body_ids) < 0:
+            raise RuntimeError(f"MyoLeg model lacks one of the bodies {LEG_BODIES}")
+        leg_index = np.full(m.nbody, -1, dtype=int)
+        leg_index[body_ids] = np.arange(len(LEG_BODIES))
+        tendons, site_bodies, pmax = [], [], []
+        site, sphere, cyl = (int(mujoco.mjtWrap.mjWRAP_SITE), int(mujoco.mjtWrap.mjWRAP_SPHERE),
+                             int(mujoco.mjtWrap.mjWRAP_CYLINDER))
+        for name, a in zip(self.muscles, self.actuator_ids):
+            if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_TENDON:
+                raise RuntimeError(f"muscle {name}: expected a tendon transmission")
+            t = int(m.actuator_trnid[a, 0])
+            if m.tendon_num[t] < 2:
+                raise RuntimeError(f"muscle {name}: tendon has fewer than 2 path objects")
+            sites, n_geom = [], 0
+            for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t]):
+                ty = int(m.wrap_type[w])
+                if ty == site:
+                    sites.append(int(leg_index[m.site_bodyid[m.wrap_objid[w]]]))
+                elif ty in (sphere, cyl):
+                    n_geom += 1
+                else:  # pulleys / fixed-tendon joints split or redefine the path: not supported
+                    raise RuntimeError(f"muscle {name}: unsupported tendon wrap type {ty} (not a spatial "
+                                       "site/sphere/cylinder path)")
+            tendons.append(t)
+            site_bodies.append(sites)
+            pmax.append(len(sites) + 2 * n_geom)
+        table = np.full((len(tendons), max(len(s) for s in site_bodies)), -1, dtype=int)
+        for i, sb in enumerate(site_bodies):
+            table[i, :len(sb)] = sb
+        self._path_struct = dict(
+            body_ids=np.array(body_ids), tendons=np.array(tendons), site_body=table,
+            n_sites=np.array([len(s) for s in site_bodies]), geom_body=leg_index[m.geom_bodyid],
+            pmax=int(max(pmax)), parent=leg_index[m.body_parentid[body_ids]])
+        return self._path_struct
+
+    def path_geometry(self, hip_rad, knee_rad) -> PathGeometry:
+        """Muscle path points (incl. wrapping) and body poses at n frames (angles rad), one MuJoCo
+        kinematics + tendon pass per frame; everything else vectorised (see :class:`PathGeometry`)."""
+        mujoco = _mujoco()
+        hip, knee, _, _ = self._check_inputs(hip_rad, knee_rad, None, None)
+        st = self._path_structure()
+        m, d = self.mj_model, self._data
+        n, nm, nb = hip.size, len(self.muscles), len(LEG_BODIES)
+        tend, bids = st["tendons"], st["body_ids"]
+        nw = 2 * m.nwrap
+        adr = np.empty((n, nm), dtype=int)
+        num = np.empty((n, nm), dtype=int)
+        obj = np.empty((n, nw), dtype=int)
+        xpos = np.empty((n, nw, 3))
+        com = np.empty((n, nb, 3))
+        rot = np.empty((n, nb, 9))
+        for k in range(n):
+            self._set_posture(hip[k], knee[k])
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_tendon(m, d)
+            adr[k] = d.ten_wrapadr[tend]
+            num[k] = d.ten_wrapnum[tend]
+            obj[k] = d.wrap_obj.reshape(-1)
+            xpos[k] = d.wrap_xpos.reshape(-1, 3)
+            com[k] = d.xipos[bids]
+            rot[k] = d.xmat[bids]
+        p = st["pmax"]
+        slot = np.arange(p)
+        valid = slot[None, None, :] < num[:, :, None]                               # (n, m, P)
+        idx = np.clip(adr[:, :, None] + slot, 0, nw - 1)
+        fr = np.arange(n)[:, None, None]
+        o = np.where(valid, obj[fr, idx], -3)
+        pts = np.where(valid[..., None], xpos[fr, idx], 0.0)
+        if np.any(o == -2):
+            raise RuntimeError("tendon path with a pulley: not supported by the joint-reaction geometry")
+        is_site = o == -1
+        rank = np.cumsum(is_site, axis=2) - 1
+        n_sites_seen = is_site.sum(axis=2)
+        if np.any(n_sites_seen != st["n_sites"][None, :]):
+            bad = np.argwhere(n_sites_seen != st["n_sites"][None, :])[0]
+            raise RuntimeError(f"muscle {self.muscles[bad[1]]}, frame {bad[0]}: MuJoCo's path has "
+                               f"{n_sites_seen[tuple(bad)]} sites, the tendon {st['n_sites'][bad[1]]}")
+        site_body = st["site_body"][np.arange(nm)[None, :, None], np.clip(rank, 0, None)]
+        geom_body = st["geom_body"][np.clip(o, 0, None)]
+        body = np.where(is_site, site_body, np.where(o >= 0, geom_body, -1))
+        return PathGeometry(
+            bodies=LEG_BODIES, body_mass_kg=m.body_mass[bids].copy(), model_mass_kg=float(m.body_mass.sum()),
+            com_m=com, rotation=rot.reshape(n, nb, 3, 3), point_m=pts, point_body=body, n_points=num,
+            gravity_m_s2=np.array(m.opt.gravity, float), parent=st["parent"].copy())
+
+    def interaction_forces_mujoco(self, hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s,
+                                  hip_acc_rad_s2, knee_acc_rad_s2, body_force_world_n=None) -> np.ndarray:
+        """REFERENCE (for tests and validation, not the production path): MuJoCo's own recursive
+        Newton–Euler (``mj_rnePostConstraint``) force that each leg body's parent exerts on the
+        body's subtree, (n, B, 3) N in the world frame, with the pelvis fixed (no pelvis motion),
+        the prescribed hip/knee motion (the knee's coupled coordinates moving along their
+        polynomials, their accelerations by the chain rule) and optional external forces
+        ``body_force_world_n`` (n, B, 3) applied at the bodies' centres of mass. No muscle forces.
+        """
+        mujoco = _mujoco()
+        hip, knee, hs, ks = self._check_inputs(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s)
+        ha = np.asarray(hip_acc_rad_s2, float) * np.ones_like(hip)
+        ka = np.asarray(knee_acc_rad_s2, float) * np.ones_like(hip)
+        st = self._path_structure()
+        m = self.mj_model
+        d = mujoco.MjData(m)
+        bids = st["body_ids"]
+        n = hip.size
+        out = np.empty((n, len(bids), 3))
+        c = self._kc_coeffs
+        for k in range(n):
+            d.qpos[:] = self._qpos_base
+            d.qpos[self._hip_qadr] = hip[k]
+            d.qpos[self._knee_qadr] = knee[k]
+            x = knee[k] - self._kc_x0
+            d.qpos[self._kc_yq] = self._kc_y0 + coupling_value(c, x)
+            slope = coupling_slope(c, np.asarray(x))
+            curv = 2 * c[2] + x * (6 * c[3] + x * 12 * c[4])
+            d.qvel[:] = 0.0
+            d.qacc[:] = 0.0
+            d.qvel[self._hip_dof], d.qvel[self._knee_dof] = hs[k], ks[k]
+            d.qvel[self._kc_ydof] = slope * ks[k]
+            d.qacc[self._hip_dof], d.qacc[self._knee_dof] = ha[k], ka[k]
+            d.qacc[self._kc_ydof] = slope * ka[k] + curv * ks[k] ** 2
+            d.xfrc_applied[:] = 0.0
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_comVel(m, d)
+            if body_force_world_n is not None:
+                d.xfrc_applied[bids, :3] = body_force_world_n[k]
+            d.ncon = 0
+            mujoco.mj_rnePostConstraint(m, d)
+            out[k] = d.cfrc_int[bids, 3:]
+        return out
 
     def normalized_length(self, length_m: np.ndarray) -> np.ndarray:
         """MuJoCo's normalised muscle length l̃ = range₀ + (L − lengthrange₀)/L0 (dimensionless)."""

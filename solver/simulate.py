@@ -21,7 +21,7 @@ import numpy as np
 
 from exopareto.datasets.trial import Trial
 
-from . import devices, metabolics, muscle
+from . import devices, metabolics, muscle, reactions
 from .grid import Configuration
 from .model import DEFAULT_VARIANT, get_model
 from .static_opt import (ACTUATOR_OPTIMAL_FORCE_NM, MIN_ACTIVATION, RESERVE_OPTIMAL_FORCE_NM,
@@ -59,6 +59,8 @@ class SolverOptions:
     #: 'static': the per-frame QP (default, docs/solver.md#the-per-frame-problem). 'dynamic': direct collocation over the cycle
     #: with first-order activation dynamics (solver.dynamic_opt, docs/dynamic.md; ~300× slower).
     mode: str = "static"
+    #: Compute joint reaction forces (solver.reactions) for every simulation.
+    joint_reactions: bool = True
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -84,6 +86,12 @@ class TrialResults:
     whole_body_w: np.ndarray        #: (c, n) basal + both legs, W
     converged: np.ndarray           #: (c, n) bool
     scalars: list[dict] = field(default_factory=list)
+    #: (c, n, 3 joints, 3 directions) joint reaction forces, N, distal frames (solver.reactions)
+    reaction_n: np.ndarray | None = None
+    #: (c, n, 3, 3) their muscle part, N
+    muscle_reaction_n: np.ndarray | None = None
+    #: the trial's reactions.ReactionGeometry (body weight, GRF, intersegmental part)
+    reaction_geometry: object | None = None
 
 
 @dataclass(frozen=True)
@@ -181,7 +189,7 @@ CONFIG_CHUNK = 64
 
 
 def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOptions = SolverOptions(),
-                   *, _geometry=None) -> TrialResults:
+                   *, _geometry=None, _reaction_geometry=None) -> TrialResults:
     """Solve the assisted-CMC problem of one trial for every configuration (all frames at once,
     in batches of :data:`CONFIG_CHUNK` configurations)."""
     t0 = time.perf_counter()
@@ -195,8 +203,13 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
             model.geometry(trial.hip_flexion_rad, trial.knee_angle_rad,
                            trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s),
             model.geometry(trial.hip_flexion_rad, trial.knee_angle_rad, np.zeros(n), np.zeros(n)))
+    if options.joint_reactions and _reaction_geometry is None:
+        # One kinematics + tendon pass per frame, reused by every configuration.
+        _reaction_geometry = reactions.reaction_geometry(
+            trial, model.path_geometry(trial.hip_flexion_rad, trial.knee_angle_rad))
     if len(configs) > CONFIG_CHUNK:
-        parts = [simulate_trial(trial, list(configs[i:i + CONFIG_CHUNK]), options, _geometry=_geometry)
+        parts = [simulate_trial(trial, list(configs[i:i + CONFIG_CHUNK]), options, _geometry=_geometry,
+                                _reaction_geometry=_reaction_geometry)
                  for i in range(0, len(configs), CONFIG_CHUNK)]
         return _concat_results(parts)
     geo, geo_iso = _geometry
@@ -261,6 +274,9 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
                        joint_moment_nm=M, torque_nm=torque, speed_rad_s=speed, power_w=power,
                        muscle_moment_nm=muscle_moment, reserve_nm=reserve, activation=act, force_n=force,
                        muscle_metabolic_w=muscle_w, whole_body_w=whole_body_w, converged=converged)
+    if _reaction_geometry is not None:
+        res.reaction_n, res.muscle_reaction_n = reactions.joint_reactions(_reaction_geometry, force)
+        res.reaction_geometry = _reaction_geometry
     elapsed = time.perf_counter() - t0
     peak_m = np.abs(M).max(axis=0)                                               # (2,) N·m
     for i, cfg in enumerate(configs):
@@ -305,9 +321,13 @@ def _concat_results(parts: list[TrialResults]) -> TrialResults:
     cat = {name: np.concatenate([getattr(p, name) for p in parts], axis=0)
            for name in ("torque_nm", "speed_rad_s", "power_w", "muscle_moment_nm", "reserve_nm", "activation",
                         "force_n", "muscle_metabolic_w", "whole_body_w", "converged")}
+    for name in ("reaction_n", "muscle_reaction_n"):
+        if first.reaction_n is not None:
+            cat[name] = np.concatenate([getattr(p, name) for p in parts], axis=0)
     return TrialResults(trial=first.trial, configs=[c for p in parts for c in p.configs], muscles=first.muscles,
                         gait_pct=first.gait_pct, joint_moment_nm=first.joint_moment_nm,
-                        scalars=[s for p in parts for s in p.scalars], **cat)
+                        scalars=[s for p in parts for s in p.scalars],
+                        reaction_geometry=first.reaction_geometry, **cat)
 
 
 def _scalars(trial: Trial, cfg: Configuration, res: TrialResults, i: int, peak_m: np.ndarray,

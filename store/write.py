@@ -22,7 +22,7 @@ import polars as pl
 
 from .schema import SCHEMA_VERSION, init_schema, read_schema_version
 
-SIM_TABLES = ("profiles", "muscle_activations")
+SIM_TABLES = ("profiles", "muscle_activations", "reaction_profiles", "reaction_peaks")
 
 
 def building_marker(db_path: Path | str) -> Path:
@@ -55,6 +55,8 @@ _SOURCE_FILTERS = {
     "simulations": "source <> $src",
     "profiles": "sim_id IN (SELECT sim_id FROM prev.simulations WHERE source <> $src)",
     "muscle_activations": "sim_id IN (SELECT sim_id FROM prev.simulations WHERE source <> $src)",
+    "reaction_profiles": "sim_id IN (SELECT sim_id FROM prev.simulations WHERE source <> $src)",
+    "reaction_peaks": "sim_id IN (SELECT sim_id FROM prev.simulations WHERE source <> $src)",
     "muscles": "source <> $src",
     "provenance": "source <> $src",
 }
@@ -163,12 +165,15 @@ def replace_source(
     muscle_activations: pl.DataFrame | None = None,
     muscles: pl.DataFrame | None = None,
     provenance: Mapping[str, object] | None = None,
+    reaction_profiles: pl.DataFrame | None = None,
+    reaction_peaks: pl.DataFrame | None = None,
 ) -> int:
     """Replace every row of ``source`` with the given frames. Returns the number of simulations.
 
     ``simulations`` has the columns of table ``simulations`` except ``sim_id`` and ``source``,
-    plus an integer ``sim_key`` unique within the frame; ``profiles`` and ``muscle_activations``
-    refer to simulations by the same ``sim_key``. Ids are assigned here.
+    plus an integer ``sim_key`` unique within the frame; ``profiles``, ``muscle_activations``,
+    ``reaction_profiles`` and ``reaction_peaks`` refer to simulations by the same ``sim_key``.
+    Ids are assigned here.
     """
     old_ids = "SELECT sim_id FROM simulations WHERE source = ?"
     for table in SIM_TABLES:
@@ -183,7 +188,8 @@ def replace_source(
     ).drop("sim_key")
     _insert(con, "simulations", sims)
     upsert_configurations(con, simulations)
-    for table, df in (("profiles", profiles), ("muscle_activations", muscle_activations)):
+    for table, df in (("profiles", profiles), ("muscle_activations", muscle_activations),
+                      ("reaction_profiles", reaction_profiles), ("reaction_peaks", reaction_peaks)):
         if df is not None and df.height:
             df = df.with_columns((pl.col("sim_key").cast(pl.Int64) + offset).alias("sim_id")).drop("sim_key")
             _insert(con, table, df)

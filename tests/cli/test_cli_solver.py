@@ -70,6 +70,22 @@ def test_build_db_full_grid_and_info_and_report(tmp_path, capsys):
     # unassisted reserves below 5 % of the peak joint moment in every trial
     assert con.execute("SELECT max(greatest(hip_reserve_peak_pct, knee_reserve_peak_pct)) FROM v_simulations "
                        "WHERE device='none'").fetchall()[0][0] < 5.0
+    # joint reactions: every simulation has 101 gait % × 3 joints × 3 directions and 8 × 9 peaks
+    per_sim = con.execute("SELECT count(DISTINCT sim_id), min(n), max(n) FROM (SELECT sim_id, count(*) n "
+                          "FROM v_joint_reactions GROUP BY sim_id)").fetchone()
+    assert per_sim == (2226, 909, 909)
+    per_sim = con.execute("SELECT count(DISTINCT sim_id), min(n), max(n) FROM (SELECT sim_id, count(*) n "
+                          "FROM v_joint_reaction_peaks WHERE peak_n IS NOT NULL GROUP BY sim_id)").fetchone()
+    assert per_sim == (2226, 72, 72)
+    # unassisted: 0 % change by definition; knee and hip compressive cycle peaks of 2–8 BW in every trial (loaded: +38 kg)
+    lo, hi, ch = con.execute("SELECT min(peak_bw), max(peak_bw), max(abs(change_pct_vs_unassisted)) "
+                             "FROM v_joint_reaction_peaks WHERE device = 'none' AND phase = 'cycle' "
+                             "AND direction = 'proximal_distal' AND joint IN ('hip', 'knee')").fetchone()
+    assert 2.0 < lo and hi < 8.0 and ch == 0.0
+    # ideal devices lower the compressive cycle peaks of hip and knee in every trial
+    assert con.execute("SELECT max(change_pct_vs_unassisted) FROM v_joint_reaction_peaks WHERE label = 'ideal' "
+                       "AND phase = 'cycle' AND direction = 'proximal_distal' AND joint <> 'patellofemoral'"
+                       ).fetchone()[0] < 0.0
     con.close()
     assert main(["db", "info", "--db", str(db), "--json"]) == 0
     info = _json(capsys)
@@ -126,6 +142,40 @@ def test_run_on_users_own_opensim_files(tmp_path, capsys):
     assert lab["subject_id"] == "lab" and lab["status"] == "ok"
     assert lab["metabolic_reduction_pct"] == pytest.approx(study["metabolic_reduction_pct"], abs=1.0)
     assert lab["hip_abs_power_w_per_kg"] == pytest.approx(study["hip_abs_power_w_per_kg"], rel=0.05)
+    # joint reaction peaks reported per joint and direction; the lab run estimates the GRF like the study
+    for out in (lab, study):
+        peaks = out["joint_reaction_peaks"]
+        assert peaks["grf"] == "estimated"
+        for joint in ("hip", "knee", "patellofemoral"):
+            assert set(peaks["cycle"][joint]) == {"anterior_posterior", "proximal_distal", "medial_lateral"}
+            assert set(peaks) >= {"cycle", "loading_response", "terminal_swing"}
+    knee_lab = lab["joint_reaction_peaks"]["cycle"]["knee"]["proximal_distal"]
+    knee_study = study["joint_reaction_peaks"]["cycle"]["knee"]["proximal_distal"]
+    assert knee_lab["peak_bw"] == pytest.approx(knee_study["peak_bw"], rel=0.05)
+    assert knee_study["change_pct_vs_unassisted"] < 0.0
+    # a measured GRF (ExternalLoads .xml + .mot) written from the study trial's own estimate: same peaks
+    from exopareto.datasets import grf as grf_data
+    from exopareto.solver import reactions
+
+    est = grf_data.estimate_grf(t.gait_pct, t.toe_off_pct, t.body_mass_kg * 9.81, reactions.default_template())
+    grf_mot = opensim.write_storage(tmp_path / "lab_grf.mot", time, {
+        "ground_force_vx": tile(est[:, 0]), "ground_force_vy": tile(est[:, 1]), "ground_force_vz": tile(est[:, 2]),
+        "ground_force_px": 0 * time, "ground_force_py": 0 * time, "ground_force_pz": 0 * time}, in_degrees=False)
+    xml = tmp_path / "lab_loads.xml"
+    xml.write_text(f"""<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="30000"><ExternalLoads name="lab"><objects>
+<ExternalForce name="right"><applied_to_body>calcn_r</applied_to_body>
+<force_expressed_in_body>ground</force_expressed_in_body><point_expressed_in_body>ground</point_expressed_in_body>
+<force_identifier>ground_force_v</force_identifier><point_identifier>ground_force_p</point_identifier>
+</ExternalForce></objects><datafile>{grf_mot.name}</datafile></ExternalLoads></OpenSimDocument>""")
+    assert main(["run", "--kinematics", str(ik), "--moments", str(idf), "--start-s", "0", "--end-s", str(T),
+                 "--mass-kg", str(t.body_mass_kg), "--toe-off-s", str(t.toe_off_pct / 100 * T),
+                 "--grf", str(xml)] + common) == 0
+    measured = _json(capsys)["joint_reaction_peaks"]
+    assert measured["grf"] == "measured"
+    assert measured["cycle"]["knee"]["proximal_distal"]["peak_n"] == pytest.approx(knee_lab["peak_n"], rel=0.01)
+    assert main(["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--grf", str(xml)] + common) == 2
+    assert "--grf" in capsys.readouterr().err
     # missing companion options are named
     assert main(["run", "--kinematics", str(ik), "--device", "mono"]) == 2
     assert "--moments" in capsys.readouterr().err

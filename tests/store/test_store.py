@@ -82,3 +82,46 @@ def test_open_read_only_errors(tmp_path):
         con.execute("UPDATE schema_info SET value = '0' WHERE key = 'schema_version'")
     with pytest.raises(store.StoreError, match="schema version 0"):
         store.open_read_only(db)
+
+
+V_REACT = ["source", "subject_id", "trial", "condition", "device", "label", "gait_pct", "joint", "direction",
+           "force_n", "force_bw", "muscle_force_n"]
+V_REACT_PEAKS = ["source", "subject_id", "trial", "condition", "device", "label", "joint", "direction", "phase",
+                 "peak_n", "peak_bw", "change_pct_vs_unassisted"]
+
+
+def test_reaction_views_contract_and_change_vs_unassisted(tmp_path):
+    """SYNTHETIC rows (made up here): the reaction views' contract columns, the unpivot of the wide
+    profile table, BW = body mass × 9.81, % change vs the unassisted peak, and that rebuilding one
+    source keeps another source's reaction rows."""
+    db = tmp_path / "s.duckdb"
+    prof = {"sim_key": [0, 1], "gait_pct": [0.0, 0.0]}
+    for j in ("hip", "knee", "patellofemoral"):
+        for d in ("anterior_posterior", "proximal_distal", "medial_lateral"):
+            prof[f"{j}_{d}_n"] = [1000.0, 500.0]
+            prof[f"{j}_{d}_muscle_n"] = [800.0, 300.0]
+    peaks = pl.DataFrame({"sim_key": [0, 1], "joint": ["knee", "knee"], "direction": ["proximal_distal"] * 2,
+                          "phase": ["cycle", "cycle"], "peak_n": [2000.0, 1500.0], "peak_signed_n": [2000.0, 1500.0],
+                          "peak_gait_pct": [15.0, 16.0], "muscle_peak_n": [1500.0, 1000.0]})
+    trials = pl.DataFrame({"subject_id": ["05"], "trial": [1], "condition": ["noload"], "body_mass_kg": [100.0]})
+    for src in ("other", "exopareto"):
+        with store.atomic_store(db) as con:
+            store.upsert_trials(con, trials)
+            store.replace_source(con, src, _sims(), reaction_profiles=pl.DataFrame(prof), reaction_peaks=peaks)
+    con = duckdb.connect(str(db), read_only=True)
+    cols = [r[0] for r in con.execute("DESCRIBE v_joint_reactions").fetchall()]
+    assert cols[:len(V_REACT)] == V_REACT
+    cols = [r[0] for r in con.execute("DESCRIBE v_joint_reaction_peaks").fetchall()]
+    assert cols[:len(V_REACT_PEAKS)] == V_REACT_PEAKS
+    rows = con.execute("SELECT joint, direction, force_n, force_bw, muscle_force_n, intersegmental_force_n "
+                       "FROM v_joint_reactions WHERE source = 'exopareto' AND device = 'none' ORDER BY ALL").fetchall()
+    assert len(rows) == 9 and {r[0] for r in rows} == {"hip", "knee", "patellofemoral"}
+    assert {r[1] for r in rows} == {"anterior_posterior", "proximal_distal", "medial_lateral"}
+    for r in rows:
+        assert r[2] == 1000.0 and r[3] == pytest.approx(1000.0 / (100.0 * 9.81)) and r[4] == 800.0 and r[5] == 200.0
+    ch = con.execute("SELECT device, change_pct_vs_unassisted, peak_bw FROM v_joint_reaction_peaks "
+                     "WHERE source = 'exopareto' ORDER BY device").fetchall()
+    assert ch[0][0] == "mono" and ch[0][1] == pytest.approx(-25.0) and ch[1][1] == pytest.approx(0.0)
+    assert ch[1][2] == pytest.approx(2000.0 / 981.0)
+    assert con.execute("SELECT count(*) FROM v_joint_reactions WHERE source = 'other'").fetchone()[0] == 18
+    con.close()
