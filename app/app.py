@@ -215,11 +215,11 @@ class MainScreen(Screen):
         self.notify(f"{frame.height} rows → {path}", title="Exported table")
 
     def action_toggle_quantity(self) -> None:
-        self.view.quantity = self.view.next_quantity()
+        self.view.set_quantity(self.view.next_quantity())
         self.refresh_profiles()
 
     def action_toggle_joint(self) -> None:
-        self.view.joint = "knee" if self.view.joint == "hip" else "hip"
+        self.view.joint = self.view.next_joint()
         self.refresh_profiles()
 
     def action_toggle_pareto(self) -> None:

@@ -14,7 +14,7 @@ MAIN_SCREEN_BINDINGS = [
     Binding("question_mark", "app.help", "Help", key_display="?"),
     Binding("e", "export", "Export CSV"),
     Binding("t", "toggle_quantity", "Quantity"),
-    Binding("j", "toggle_joint", "Hip/Knee"),
+    Binding("j", "toggle_joint", "Joint"),
     Binding("p", "toggle_pareto", "Pareto axes"),
     Binding("c", "toggle_condition", "Condition"),
     Binding("i", "focus_inputs", "Inputs"),
@@ -33,8 +33,10 @@ def main_screen_commands(main) -> Iterable[SystemCommand]:
     """Palette entries acting on ``main`` (an :class:`exopareto.app.app.MainScreen`)."""
     yield SystemCommand("Export table to CSV", "Write the current table (with settings) to "
                         f"{main.export_dir}", main.action_export)
-    yield SystemCommand("Toggle profile quantity", "Torque ↔ power", main.action_toggle_quantity)
-    yield SystemCommand("Toggle profile actuator", "Hip ↔ knee", main.action_toggle_joint)
+    yield SystemCommand("Toggle profile quantity", "Torque → power → muscle moment → joint reaction",
+                        main.action_toggle_quantity)
+    yield SystemCommand("Toggle profile joint", "Hip ↔ knee (reaction: hip → knee → patellofemoral)",
+                        main.action_toggle_joint)
     yield SystemCommand("Switch condition", "No load ↔ loaded", main.action_toggle_condition)
     yield SystemCommand("Reset inputs to defaults", "All settings back to the parameter table's defaults",
                         lambda: main.apply_settings(type(main.settings)(condition=main.settings.condition)))

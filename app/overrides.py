@@ -16,9 +16,17 @@ from exopareto.app.table_columns import SORTABLE as SORT_KEYS
 from exopareto.calculator.grid import parse_design
 from exopareto.calculator.parameters import PARAMETERS
 
-#: Profile quantities of the view, in the order ``t`` cycles through them.
-QUANTITY_ORDER = ("torque", "power", "muscle")
+#: Profile quantities of the view, in the order ``t`` cycles through them ('reaction' = the joint's
+#: compressive reaction force in body weights, docs/reactions.md).
+QUANTITY_ORDER = ("torque", "power", "muscle", "reaction")
 JOINTS = ("hip", "knee")
+#: Joints of the 'reaction' quantity (the patellofemoral joint has no actuator).
+REACTION_JOINTS = ("hip", "knee", "patellofemoral")
+
+
+def joints_for(quantity: str) -> tuple[str, ...]:
+    """Joints key ``j`` cycles through for a profile quantity."""
+    return REACTION_JOINTS if quantity == "reaction" else JOINTS
 PARETO_AXES = ("penalised", "raw")
 
 
@@ -37,6 +45,18 @@ class ViewOptions:
     def next_quantity(self) -> str:
         """The profile quantity after the current one (key ``t``), cycling through QUANTITY_ORDER."""
         return QUANTITY_ORDER[(QUANTITY_ORDER.index(self.quantity) + 1) % len(QUANTITY_ORDER)]
+
+    def next_joint(self) -> str:
+        """The joint after the current one (key ``j``): hip ↔ knee, or hip → knee → patellofemoral
+        for the 'reaction' quantity."""
+        js = joints_for(self.quantity)
+        return js[(js.index(self.joint) + 1) % len(js)] if self.joint in js else js[0]
+
+    def set_quantity(self, quantity: str) -> None:
+        """Switch the profile quantity; a joint the new quantity lacks falls back to the hip."""
+        self.quantity = quantity
+        if self.joint not in joints_for(quantity):
+            self.joint = "hip"
 
 
 VIEW_KEYS = ("source", "design_a", "design_b", "quantity", "joint", "sort", "pareto")
@@ -58,8 +78,8 @@ def _view_value(name: str, text: str) -> object:
         return parse_design(text, name)
     if name == "quantity" and text not in QUANTITY_ORDER:
         raise ValueError(f"quantity: {text!r} is not one of {', '.join(QUANTITY_ORDER)}")
-    if name == "joint" and text not in JOINTS:
-        raise ValueError(f"joint: {text!r} is not 'hip' or 'knee'")
+    if name == "joint" and text not in REACTION_JOINTS:
+        raise ValueError(f"joint: {text!r} is not 'hip', 'knee' or 'patellofemoral' (with quantity=reaction)")
     if name == "pareto" and text not in PARETO_AXES:
         raise ValueError(f"pareto: {text!r} is not 'penalised' or 'raw'")
     if name == "sort" and text.partition(":")[0] not in SORT_KEYS:
@@ -83,4 +103,7 @@ def apply_overrides(settings, overrides: Mapping[str, str]):
         else:
             raise ValueError(f"--set {name}: unknown name; use a Settings field "
                              f"({', '.join(PARAMETERS)}) or one of {', '.join(VIEW_KEYS)}")
+    if view.joint not in joints_for(view.quantity):
+        raise ValueError(f"--set joint={view.joint}: only with quantity=reaction "
+                         f"(quantity {view.quantity} has joints {', '.join(joints_for(view.quantity))})")
     return settings.replace(**changes), view

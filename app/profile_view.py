@@ -16,7 +16,7 @@ from typing import Sequence
 import polars as pl
 
 from exopareto.app.overrides import QUANTITY_ORDER
-from exopareto.calculator import phases, profiles
+from exopareto.calculator import phases, profiles, reactions
 from exopareto.calculator.profiles import mean_profile
 
 #: Plot colours of the two designs (plotext colour names).
@@ -49,7 +49,10 @@ PHASE_SHORT = {"loading_response": "LR", "mid_stance": "MSt", "terminal_stance":
 #: Profile quantity shown for each view quantity: (column suffix, unit, plot label).
 QUANTITY_COLUMNS = {"torque": ("torque_nm", "N·m", "actuator torque"),
                     "power": ("power_w", "W", "actuator power"),
-                    "muscle": ("muscle_moment_nm", "N·m", "muscle-generated joint moment")}
+                    "muscle": ("muscle_moment_nm", "N·m", "muscle-generated joint moment"),
+                    "reaction": ("reaction_bw", "BW", "compressive joint reaction force")}
+#: Short names of the reaction directions (docs/reactions.md).
+DIRECTION_SHORT = {"anterior_posterior": "AP", "proximal_distal": "PD", "medial_lateral": "ML"}
 
 
 @dataclass
@@ -63,6 +66,12 @@ class ProfileView:
     ylabel: str = ""
     rmse_headers: list[str] = field(default_factory=list)
     rmse_rows: list[list[object]] = field(default_factory=list)
+    #: Peak-change table of the joint reactions (quantity 'reaction' only): % change of each peak
+    #: vs the unassisted trial, A and B (mean ± SD over trials) and the paired B − A (points).
+    peak_title: str = ""
+    peak_headers: list[str] = field(default_factory=list)
+    peak_rows: list[list[object]] = field(default_factory=list)
+    peak_message: str | None = None
 
 
 def _mean_curve(frame: pl.DataFrame, column: str) -> tuple[list[float], list[float]]:
@@ -123,6 +132,8 @@ def build_profile_view(db_path: Path, grid, condition: str, design_a: tuple[str,
                 row.append("–")
         row.append(str(n))
         view.rmse_rows.append(row)
+    if quantity == "reaction":
+        _peak_table(view, db_path, grid.source, condition, design_a, design_b, joint, compare_cache)
     ptp = comp.peak_to_peak
     hit = ptp.filter(pl.col("quantity") == column) if ptp.height else ptp
     if hit.height and hit["ptp_diff_mean"][0] is not None:
@@ -132,6 +143,44 @@ def build_profile_view(db_path: Path, grid, condition: str, design_a: tuple[str,
                                                    + ("" if sd is None else f"±{sd:.2f}"))
         view.rmse_rows.append(row)
     return view
+
+
+def _pm(mean, sd, sign: bool = False) -> str:
+    if mean is None:
+        return "–"
+    text = f"{mean:+.0f}" if sign else f"{mean:.0f}"
+    return text + ("" if sd is None else f"±{sd:.0f}")
+
+
+def _peak_table(view: ProfileView, db_path: Path, source: str, condition: str, design_a, design_b,
+                joint: str, compare_cache: dict) -> None:
+    """Fill the peak-change rows of ``view`` for ``joint`` (calculator.reactions.compare_designs)."""
+    key = ("peaks", source, condition, design_a, design_b)
+    if key not in compare_cache:
+        compare_cache[key] = reactions.compare_designs(db_path, source, condition, design_a, design_b)
+    comp = compare_cache[key]
+    view.peak_title = (f"{joint} reaction peaks: % change vs unassisted (mean±SD over trials); "
+                       f"compression = {DIRECTION_SHORT[reactions.COMPRESSIVE[joint]]}")
+    if not comp.available:
+        view.peak_message = comp.message
+        return
+    t = comp.table.filter(pl.col("joint") == joint)
+    phases_shown = ("cycle",) + tuple(p for p in reactions.PEAK_PHASES if p != "cycle")
+    view.peak_headers = ["dir · design", "cycle", "peak BW"] + [PHASE_SHORT[p] for p in phases_shown[1:]] + ["n"]
+    # the joint's compressive direction first (PD at hip and knee, AP at the patella)
+    order = (reactions.COMPRESSIVE[joint],) + tuple(d for d in reactions.DIRECTIONS if d != reactions.COMPRESSIVE[joint])
+    for d in order:
+        by = {r["phase"]: r for r in t.filter(pl.col("direction") == d).iter_rows(named=True)}
+        cyc = by.get("cycle", {})
+        n = str(cyc.get("n_trials", 0))
+        for slot in ("a", "b"):
+            cells = [_pm(by[p][f"{slot}_change_mean"], by[p][f"{slot}_change_sd"], True) if p in by else "–"
+                     for p in phases_shown]
+            bw = cyc.get(f"{slot}_peak_bw")
+            view.peak_rows.append([f"{DIRECTION_SHORT[d]} {slot.upper()}", cells[0],
+                                   "–" if bw is None else f"{bw:.2f}", *cells[1:], n])
+        cells = [_pm(by[p]["diff_mean"], by[p]["diff_sd"], True) if p in by else "–" for p in phases_shown]
+        view.peak_rows.append([f"{DIRECTION_SHORT[d]} B−A", cells[0], "", *cells[1:], n])
 
 
 def design_name(design: tuple[str, str] | None) -> str:

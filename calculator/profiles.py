@@ -16,10 +16,15 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from . import phases, stats
+from . import phases, reactions, stats
 
-QUANTITIES = ("hip_torque_nm", "knee_torque_nm", "hip_power_w", "knee_power_w",
-              "hip_muscle_moment_nm", "knee_muscle_moment_nm")
+#: Quantities read from ``v_profiles`` (one leg: N·m, W).
+V_PROFILE_QUANTITIES = ("hip_torque_nm", "knee_torque_nm", "hip_power_w", "knee_power_w",
+                        "hip_muscle_moment_nm", "knee_muscle_moment_nm")
+#: All profile quantities: those of ``v_profiles`` and each joint's compressive reaction force in
+#: body weights from ``v_joint_reactions`` (``hip_reaction_bw``, ``knee_reaction_bw``,
+#: ``patellofemoral_reaction_bw``; :mod:`calculator.reactions`; NULL where a source has none).
+QUANTITIES = V_PROFILE_QUANTITIES + reactions.PROFILE_QUANTITIES
 PROFILE_COLUMNS = ("subject_id", "trial", "gait_pct") + QUANTITIES + ("toe_off_pct",)
 NO_PROFILES = "no profiles in this source"
 
@@ -34,10 +39,13 @@ def load_profiles(db_path: str | Path, source: str, condition: str, device: str,
     """Profiles of one design, all trials, with the trial's toe-off; empty frame if none."""
     from exopareto.store import read_profiles
 
-    df = read_profiles(db_path, source, condition, device, label, QUANTITIES)
+    df = read_profiles(db_path, source, condition, device, label, V_PROFILE_QUANTITIES)
     if df.height == 0:
         return _empty()
-    return df.with_columns(pl.col("trial").cast(pl.Int32))
+    df = df.with_columns(pl.col("trial").cast(pl.Int32))
+    rx = reactions.load_reaction_profiles(db_path, source, condition, device, label)
+    df = df.join(rx, on=["subject_id", "trial", "gait_pct"], how="left")
+    return df.select(PROFILE_COLUMNS)
 
 
 def mean_profile(frame: pl.DataFrame, column: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -103,7 +111,8 @@ def compare_frames(a: pl.DataFrame, b: pl.DataFrame, design_a: str = "a", design
     ka = a.select("subject_id", "trial").unique()
     common = ka.join(b.select("subject_id", "trial").unique(), on=["subject_id", "trial"]).sort("subject_id", "trial")
     rm: dict[tuple[str, str], list[float]] = {}
-    pp: dict[str, list[tuple[float, float]]] = {q: [] for q in QUANTITIES}
+    quantities = [q for q in QUANTITIES if q in a.columns and q in b.columns]
+    pp: dict[str, list[tuple[float, float]]] = {q: [] for q in quantities}
     for s, t in common.iter_rows():
         ta = a.filter((pl.col("subject_id") == s) & (pl.col("trial") == t)).sort("gait_pct")
         tb = b.filter((pl.col("subject_id") == s) & (pl.col("trial") == t)).sort("gait_pct")
@@ -111,7 +120,7 @@ def compare_frames(a: pl.DataFrame, b: pl.DataFrame, design_a: str = "a", design
         toe = j["toe_off_pct"][0]
         toe = default_toe_off_pct if toe is None or not np.isfinite(toe) else float(toe)
         g = j["gait_pct"].to_numpy()
-        for q in QUANTITIES:
+        for q in quantities:
             xa = j[q].cast(pl.Float64).fill_null(np.nan).to_numpy()
             xb = j[q + "_b"].cast(pl.Float64).fill_null(np.nan).to_numpy()
             for ph, v in rmse_by_phase(xa, xb, g, toe).items():

@@ -6,15 +6,17 @@ the importers write through :mod:`.write`, the calculator and the app read throu
 
 from __future__ import annotations
 
-from .read import list_sources, open_read_only, read_profiles, read_simulations, source_summary, store_info
+from .read import (REACTION_DIRECTIONS, REACTION_JOINTS, list_sources, open_read_only, read_profiles,
+                   read_reaction_peaks, read_reaction_profiles, read_simulations, source_summary, store_info)
 from .schema import (DEFAULT_DB, SCHEMA_VERSION, StoreError, ddl_statements, default_db_path, init_schema,
                      read_schema_version)
 from .write import (SIM_TABLES, atomic_store, building_marker, is_being_rebuilt, replace_source,
                     upsert_configurations, upsert_trials)
 
 __all__ = [
-    "DEFAULT_DB", "SCHEMA_VERSION", "SIM_TABLES", "StoreError", "atomic_store", "building_marker",
+    "DEFAULT_DB", "REACTION_DIRECTIONS", "REACTION_JOINTS", "SCHEMA_VERSION", "SIM_TABLES", "StoreError", "atomic_store", "building_marker",
     "ddl_statements", "default_db_path", "init_schema", "is_being_rebuilt", "list_sources",
-    "open_read_only", "read_profiles", "read_schema_version", "read_simulations", "replace_source",
+    "open_read_only", "read_profiles", "read_reaction_peaks",
+    "read_reaction_profiles", "read_schema_version", "read_simulations", "replace_source",
     "source_summary", "store_info", "upsert_configurations", "upsert_trials",
 ]

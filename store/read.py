@@ -113,3 +113,42 @@ def read_profiles(db_path: Path | str, source: str, condition: str, device: str,
         return _frame(con, sql, [source, condition, device, label])
     finally:
         con.close()
+
+
+#: Joints and directions of the joint-reaction views (docs/store.md, v_joint_reactions).
+REACTION_JOINTS = ("hip", "knee", "patellofemoral")
+REACTION_DIRECTIONS = ("anterior_posterior", "proximal_distal", "medial_lateral")
+
+
+def read_reaction_profiles(db_path: Path | str, source: str, condition: str, device: str,
+                           label: str) -> pl.DataFrame:
+    """``v_joint_reactions`` of one design, wide: one row per trial and gait %, columns
+    ``{joint}_{direction}_bw`` (body weights; docs/store.md for frames and signs) and the trial's
+    ``toe_off_pct``; ordered by subject, trial and gait %. Empty when the source has no reactions."""
+    cols = ", ".join(f"max(r.force_bw) FILTER (WHERE r.joint = '{j}' AND r.direction = '{d}') AS {j}_{d}_bw"
+                     for j in REACTION_JOINTS for d in REACTION_DIRECTIONS)
+    con = open_read_only(db_path)
+    try:
+        sql = (f"SELECT r.subject_id, r.trial, r.gait_pct, {cols}, any_value(t.toe_off_pct) AS toe_off_pct "
+               "FROM v_joint_reactions r LEFT JOIN trials t ON t.subject_id = r.subject_id "
+               "AND t.trial = r.trial AND t.condition = r.condition "
+               "WHERE r.source = ? AND r.condition = ? AND r.device = ? AND r.label = ? "
+               "GROUP BY r.subject_id, r.trial, r.gait_pct ORDER BY r.subject_id, r.trial, r.gait_pct")
+        return _frame(con, sql, [source, condition, device, label])
+    finally:
+        con.close()
+
+
+def read_reaction_peaks(db_path: Path | str, source: str, condition: str, device: str,
+                        label: str) -> pl.DataFrame:
+    """``v_joint_reaction_peaks`` of one design: subject_id, trial, joint, direction, phase,
+    peak_bw, change_pct_vs_unassisted, peak_gait_pct (docs/store.md)."""
+    con = open_read_only(db_path)
+    try:
+        sql = ("SELECT subject_id, trial, joint, direction, phase, peak_bw, change_pct_vs_unassisted, "
+               "peak_gait_pct FROM v_joint_reaction_peaks "
+               "WHERE source = ? AND condition = ? AND device = ? AND label = ? "
+               "ORDER BY subject_id, trial, joint, direction, phase")
+        return _frame(con, sql, [source, condition, device, label])
+    finally:
+        con.close()

@@ -52,3 +52,14 @@ def synthetic_db(tmp_path_factory) -> Path:
 
     return build_synthetic_store(tmp_path_factory.mktemp("store") / "synthetic.duckdb",
                                  extra_sources=("reference",))
+
+
+@pytest.fixture(scope="session")
+def small_real_db(tmp_path_factory, data_dir) -> Path:
+    """Real data: `solver build-db` on trial 05/1 (noload and loaded), the full default grid of 53
+    configurations each (106 simulations, with profiles and joint reactions). Tests only read it."""
+    from exopareto.solver.build import build_db
+
+    db = tmp_path_factory.mktemp("small") / "small.duckdb"
+    build_db(db, data_dir, trial_filter=lambda t: t.subject_id == "05" and t.trial == 1)
+    return db

@@ -1,4 +1,5 @@
-"""The profile comparison panel: profile plot (or a message in its place) above the RMSE table.
+"""The profile comparison panel: profile plot (or a message in its place) above the RMSE table,
+and, for the joint-reaction quantity, the table of peak changes per phase of designs A and B.
 
 It shows a :class:`~exopareto.app.profile_view.ProfileView` built by the app's non-UI module
 :mod:`exopareto.app.profile_view`; it computes nothing.
@@ -12,16 +13,19 @@ from textual.widgets import Static
 
 from exopareto.app.profile_view import ProfileView
 from exopareto.app.widgets.profile_plot import ProfilePlot
+from exopareto.app.widgets.reaction_peaks_table import ReactionPeaksTable
 from exopareto.app.widgets.rmse_table import RmseTable
 
 
 class ProfilePanel(Vertical):
-    """Profile plot ``#profile``, message box ``#profile-message`` and RMSE table ``#rmse``."""
+    """Profile plot ``#profile``, message box ``#profile-message``, RMSE table ``#rmse`` and the
+    reaction peak table ``#reaction-peaks`` (shown only for the 'reaction' quantity)."""
 
     def compose(self) -> ComposeResult:
         yield ProfilePlot(id="profile")
         yield Static("", id="profile-message")
         yield RmseTable(id="rmse")
+        yield ReactionPeaksTable(id="reaction-peaks")
 
     def show(self, view: ProfileView, title: str) -> None:
         """Draw ``view`` under the border title ``title`` (Rich markup)."""
@@ -34,6 +38,13 @@ class ProfilePanel(Vertical):
             rmse.show_rows(view.rmse_headers, view.rmse_rows)
         else:
             rmse.show_message(view.message or "no RMSE")
+        peaks = self.query_one("#reaction-peaks", ReactionPeaksTable)
+        peaks.display = bool(view.peak_rows or view.peak_message)
+        self.set_class(peaks.display, "-reactions")     # shorter RMSE table, room for the peaks
+        if view.peak_rows:
+            peaks.show_rows(view.peak_title, view.peak_headers, view.peak_rows)
+        elif view.peak_message:
+            peaks.show_message(view.peak_message)
 
     def _message(self, plot: ProfilePlot, message: str | None) -> None:
         """Show ``message`` in place of the profile plot (None: show the plot)."""

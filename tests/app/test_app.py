@@ -535,3 +535,65 @@ async def test_one_evaluation_per_update_and_difference_from_it(synthetic_db, mo
         status = str(main.query_one("#status").render())
         d = compare.design_difference(main.result, ("mono", "Aa"), ("bi", "Ee"), "reduction_penalised_pct")
         assert f"red.+pen {d.diff_mean:+.1f}±{d.diff_sd:.1f}" in status
+
+
+# --------------------------------------------------------------------------------------------
+# joint reaction forces (issue 12)
+
+
+def test_view_options_reaction_quantity_and_joints():
+    from exopareto.app.overrides import QUANTITY_ORDER, ViewOptions
+
+    assert QUANTITY_ORDER[-1] == "reaction"
+    v = ViewOptions(quantity="muscle", joint="knee")
+    v.set_quantity(v.next_quantity())
+    assert (v.quantity, v.joint) == ("reaction", "knee") and v.next_joint() == "patellofemoral"
+    v.joint = v.next_joint()
+    assert v.next_joint() == "hip"
+    v.set_quantity(v.next_quantity())                  # back to torque: no patellofemoral actuator
+    assert (v.quantity, v.joint) == ("torque", "hip") and v.next_joint() == "knee"
+    with pytest.raises(ValueError, match="quantity=reaction"):
+        apply_overrides(Settings(), {"joint": "patellofemoral"})
+    _, view = apply_overrides(Settings(), {"quantity": "reaction", "joint": "patellofemoral"})
+    assert view.joint == "patellofemoral"
+
+
+async def test_reaction_profiles_and_peak_table_real_data(small_real_db):
+    """Real data (trial 05/1 built with `solver build-db`): the 'reaction' quantity plots each
+    design's compressive knee force (BW), its RMSE per phase sits in the RMSE table, and the peak
+    table shows A's and B's % change per phase and the paired B − A from calculator.reactions."""
+    from exopareto.app.widgets.reaction_peaks_table import ReactionPeaksTable
+    from exopareto.calculator import reactions
+
+    app = ExoParetoApp(small_real_db, overrides={"design_a": "mono:Cb", "design_b": "bi:Cb",
+                                                 "quantity": "reaction", "joint": "knee"})
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        main = app.screen
+        assert isinstance(main, MainScreen)
+        peaks = main.query_one("#reaction-peaks", ReactionPeaksTable)
+        assert peaks.display and peaks.message is None and peaks.row_count == 9
+        comp = reactions.compare_designs(small_real_db, "exopareto", "noload", ("mono", "Cb"), ("bi", "Cb"))
+        t = comp.table.filter((pl.col("joint") == "knee") & (pl.col("direction") == "proximal_distal"))
+        by = {r["phase"]: r for r in t.iter_rows(named=True)}
+        pd_a, pd_b, pd_d = ([str(c) for c in peaks.get_row_at(i)] for i in (0, 1, 2))   # compression first
+        assert pd_a[0] == "PD A" and pd_b[0] == "PD B" and pd_d[0] == "PD B−A"
+        cycle_col = 1
+        assert float(pd_a[2]) == pytest.approx(by["cycle"]["a_peak_bw"], abs=0.006)       # cycle peak, BW
+        assert float(pd_a[cycle_col]) == pytest.approx(by["cycle"]["a_change_mean"], abs=0.5)
+        assert float(pd_b[cycle_col]) == pytest.approx(by["cycle"]["b_change_mean"], abs=0.5)
+        assert float(pd_d[cycle_col]) == pytest.approx(by["cycle"]["diff_mean"], abs=0.5)
+        assert float(pd_d[cycle_col]) > 0        # mono lowers the knee's compressive peak more than bi
+        rmse = main.query_one("#rmse", RmseTable)
+        headers = [str(c.label) for c in rmse.columns.values()]
+        col = headers.index("force BW")
+        whole = [str(c) for c in rmse.get_row_at(0)]
+        assert numbers(whole[col])[0] > 0.05
+        plot = main.query_one("#profile", ProfilePlot)
+        assert plot.display and "reaction" in str(plot.border_title)
+        await pilot.press("j")                   # knee → patellofemoral
+        await settle(pilot)
+        assert main.view.joint == "patellofemoral" and str(peaks.get_row_at(0)[0]) == "AP A"
+        await pilot.press("t")                   # reaction → torque: the peak table hides, joint → hip
+        await settle(pilot)
+        assert main.view.quantity == "torque" and main.view.joint == "hip" and not peaks.display
