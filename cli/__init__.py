@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
+
+#: perf_counter() when the command line was imported (fallback start of `startup_time_s`).
+IMPORTED_AT = time.perf_counter()
 
 from . import build, data, db, model, reference, report, reproduce, run, validate
 

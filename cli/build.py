@@ -29,7 +29,12 @@ def cmd_build(args) -> int:
         return _report(summary, args)
     jobs = args.jobs or build.default_jobs()
     progress = None if args.quiet else build.progress_printer(sys.stderr)
-    summary = build.build_db(db, args.data, extra_limits=extra, jobs=jobs, options=opts, progress=progress)
+    if args.executor == "dask" and not args.scheduler:
+        raise ValueError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    if args.scheduler and args.executor != "dask":
+        raise ValueError("--scheduler is for --executor dask")
+    summary = build.build_db(db, args.data, extra_limits=extra, jobs=jobs, options=opts, progress=progress,
+                             executor=args.executor, scheduler=args.scheduler)
     return _report(summary, args)
 
 
@@ -37,19 +42,29 @@ def _report(summary: dict, args) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
+        units = (f", {summary['work_units']} work units, {summary['executor']}" if "work_units" in summary else "")
+        times = (f"start-up {summary['load_s']:.1f} s, solve + streamed writes {summary['solve_s']:.1f} s of which "
+                 f"writing {summary['write_s']:.1f} s, finish {summary['finish_s']:.1f} s" if "finish_s" in summary
+                 else f"solve {summary['solve_s']:.1f} s, write {summary['write_s']:.1f} s")
         print(f"wrote {summary['simulations']} simulations ({summary['trials']} trials × "
-              f"{summary['configurations_per_trial']} configurations) to {summary['db']} in {summary['total_s']:.1f} s "
-              f"(solve {summary['solve_s']:.1f} s, write {summary['write_s']:.1f} s); status {summary['status_counts']}")
+              f"{summary['configurations_per_trial']} configurations{units}) to {summary['db']} in "
+              f"{summary['total_s']:.1f} s ({times}); status {summary['status_counts']}")
     return 0
 
 
 def register(sub) -> None:
     p = sub.add_parser("build-db", help="solve the whole grid and write the DuckDB store",
                        description="Solve unassisted + mono/bi × (ideal + limits) for every trial and write the store "
-                                   "atomically (temporary file renamed into place on success; other sources kept).\n"
+                                   "atomically (temporary file renamed into place on success; other sources kept). "
+                                   "Results are streamed into the store in work units (trial × up to 128 "
+                                   "configurations) as they finish, so memory stays flat for any grid size.\n"
                                    + UNITS, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--db", type=Path, help="store file (default $EXOPARETO_DB or ./exopareto.duckdb)")
-    p.add_argument("--jobs", type=int, help="worker processes (default: min(cores, 2))")
+    p.add_argument("--jobs", type=int, help="local worker processes (default: min(cores, 2))")
+    p.add_argument("--executor", choices=["local", "dask"], default="local",
+                   help="'local' process pool (default) or 'dask' (Dask distributed cluster; needs the "
+                        "optional extra exopareto[dask] here and exopareto on the workers)")
+    p.add_argument("--scheduler", help="Dask scheduler address for --executor dask, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--limits", help="extra torque limits, N·m: 'start:stop:step' (e.g. 30:70:2) or '35,45'; "
                                     "every hip × knee pair is added to the standard 70…30 grid")
     p.add_argument("--quiet", action="store_true", help="no progress output")

@@ -11,10 +11,11 @@ from .options import UNITS, add_solver_options, solver_options
 
 
 def cmd_run(args) -> int:
-    from exopareto.datasets import DataError, bonab2021
+    from exopareto.datasets import bonab2021
 
     from exopareto.solver.grid import UNASSISTED, configuration
-    from exopareto.solver.simulate import simulate_trial
+    from exopareto.solver.model import get_model
+    from exopareto.solver.simulate import simulate_trial, trial_geometry
 
     opts = solver_options(args)
     cfg = configuration(args.device, args.hip, args.knee)
@@ -33,21 +34,41 @@ def cmd_run(args) -> int:
         for name in ("subject", "trial", "condition"):
             if getattr(args, name) is None:
                 raise ValueError(f"--{name} is required (or give --kinematics/--moments for your own OpenSim files)")
-        trials = bonab2021.load_trials(args.data, n_frames=opts.n_frames)
         sid = args.subject.zfill(2)
-        match = [t for t in trials if t.subject_id == sid and t.trial == args.trial and t.condition == args.condition]
-        if not match:
-            known = sorted({t.subject_id for t in trials})
-            raise DataError(f"no trial subject {sid!r} trial {args.trial} condition {args.condition!r} "
-                            f"(subjects: {' '.join(known)}; trials 1–3; conditions noload, loaded)",
-                            field="--subject/--trial/--condition")
-        trial = match[0]
-    return _print(simulate_trial(trial, configs, opts), args, opts)
+        # only this trial's files and column are read and fitted; an unknown trial is a DataError
+        trial = bonab2021.load_trials(args.data, n_frames=opts.n_frames,
+                                      keys=[(sid, args.trial, args.condition)])[0]
+    get_model(opts.variant)                      # compiled MyoLeg from the cache (docs/solver.md)
+    startup_s = process_age_s()
+    geometry = trial_geometry(trial, opts.variant, opts.joint_reactions)
+    res = simulate_trial(trial, configs, opts, geometry=geometry)
+    # start-up (process start → data and model ready) and the trial's geometry, apart from the
+    # solve (solve_time_s); docs/solver.md "Start-up"
+    return _print(res, args, opts, {"startup_time_s": startup_s, "geometry_time_s": geometry.time_s})
 
 
-def _print(res, args, opts) -> int:
+def process_age_s() -> float:
+    """Seconds since this process started (Linux: /proc/self/stat start time; elsewhere: since the
+    `solver` command module was imported, which misses the interpreter's own start-up)."""
+    import os
+    import time
+
+    try:
+        ticks = os.sysconf("SC_CLK_TCK")
+        with open("/proc/self/stat") as fh:
+            start = int(fh.read().rsplit(")", 1)[1].split()[19]) / ticks
+        with open("/proc/uptime") as fh:
+            return max(0.0, float(fh.read().split()[0]) - start)
+    except (OSError, ValueError, IndexError, AttributeError):
+        from . import IMPORTED_AT
+
+        return time.perf_counter() - IMPORTED_AT
+
+
+def _print(res, args, opts, timings: dict | None = None) -> int:
     base, out = res.scalars[0], dict(res.scalars[-1])
     out["source"] = "exopareto"
+    out.update(timings or {})
     out["mode"] = opts.mode   # 'static' per-frame QP or 'dynamic' collocation (docs/dynamic.md)
     u, a = base["metabolic_w_per_kg"], out["metabolic_w_per_kg"]
     out["metabolic_reduction_pct"] = 100.0 * (u - a) / u

@@ -357,8 +357,15 @@ def load_raw(data_dir: str | os.PathLike | None = None) -> dict[tuple[str, str, 
 def load_trials(data_dir: str | os.PathLike | None = None, n_frames: int | None = None, *,
                 angle_harmonics: int = smoothing.ANGLE_HARMONICS,
                 moment_harmonics: int = smoothing.MOMENT_HARMONICS,
-                shift_threshold: float | None = smoothing.DEFAULT_SHIFT_THRESHOLD) -> list[Trial]:
+                shift_threshold: float | None = smoothing.DEFAULT_SHIFT_THRESHOLD,
+                keys=None) -> list[Trial]:
     """The 42 trials (condition noload→loaded, subject, trial), smoothed, on the gait-% grid.
+
+    ``keys`` (optional): an iterable of ``(subject_id, trial, condition)``; only those trials are
+    returned, and only the raw files of their conditions are read and only their columns fitted
+    (one trial: 4 of the 8 raw files, 1 of 21 columns). The fit is per column, so a selected
+    trial is identical to the same trial of the full load (tests/datasets). Unknown keys raise
+    DataError.
 
     Per raw column: drop the last row (a raw, lower-precision sample with NaNs), treat the 999
     frames as one periodic cycle (gait_pct = 100·k/999), fit level-shift offsets and a Fourier
@@ -374,24 +381,46 @@ def load_trials(data_dir: str | os.PathLike | None = None, n_frames: int | None 
         raise ValueError(f"n_frames must be an integer ≥ 10, got {n_frames!r}")
     n_frames = int(n_frames)
     table = load_trial_table(root)
-    raw = load_raw(root)
-    phase = np.arange(n_frames) / n_frames
-    gait_pct = 100.0 * phase
-    fits = {}
-    for key, arr in raw.items():
-        h = angle_harmonics if key[2] == "angle" else moment_harmonics
-        fits[key] = smoothing.fit_periodic(arr, h, shift_threshold)
-    values = {key: fit.on_grid(n_frames) for key, fit in fits.items()}
-    rates = {key: fit.on_grid(n_frames, 1) for key, fit in fits.items() if key[2] == "angle"}
-
-    trials: list[Trial] = []
     order = table.with_columns(
         pl.col("condition").replace_strict({c: i for i, c in enumerate(CONDITIONS)},
                                            return_dtype=pl.Int64).alias("_c")
     ).sort("_c", "subject_id", "trial")
+    if keys is not None:
+        wanted = {(str(k[0]), int(k[1]), str(k[2])) for k in keys}
+        known = {(r["subject_id"], int(r["trial"]), r["condition"]) for r in order.iter_rows(named=True)}
+        unknown = sorted(wanted - known)
+        if unknown:
+            sid, tr, cond = unknown[0]
+            raise DataError(f"no trial subject {sid!r} trial {tr} condition {cond!r} (subjects: "
+                            f"{' '.join(sorted({k[0] for k in known}))}; trials 1–3; conditions "
+                            f"{', '.join(CONDITIONS)})", file=str(root / TRIALS_CSV),
+                            field="subject_id/trial/condition")
+    rows = [r for r in order.iter_rows(named=True)
+            if keys is None or (r["subject_id"], int(r["trial"]), r["condition"]) in wanted]
+    conditions = [c for c in CONDITIONS if any(r["condition"] == c for r in rows)]
+    columns = {c: sorted({int(r["column"]) for r in rows if r["condition"] == c}) for c in conditions}
+    raw = {(c, j, q): read_raw_csv(root / "raw" / f"{c}_{j}_{q}.csv", joint=j, quantity=q)
+           for c in conditions for j in JOINTS for q in QUANTITIES}
+    phase = np.arange(n_frames) / n_frames
+    gait_pct = 100.0 * phase
+    fits = {}
+    col_of = {}   # (condition, raw column) -> column of the fitted sub-array
+    for key, arr in raw.items():
+        h = angle_harmonics if key[2] == "angle" else moment_harmonics
+        cols = columns[key[0]]
+        # every fitting step is per column (FFT along frames, a least-squares offset fit per
+        # column), so fitting a subset of columns gives those columns' full-load values
+        sub = arr if len(cols) == arr.shape[1] else arr[:, cols]
+        col_of.update({(key[0], j): i for i, j in enumerate(cols)})
+        fits[key] = smoothing.fit_periodic(sub, h, shift_threshold)
+    values = {key: fit.on_grid(n_frames) for key, fit in fits.items()}
+    rates = {key: fit.on_grid(n_frames, 1) for key, fit in fits.items() if key[2] == "angle"}
+
+    trials: list[Trial] = []
     deg = np.pi / 180.0
-    for r in order.iter_rows(named=True):
-        cond, j, dur = r["condition"], r["column"], r["cycle_duration_s"]
+    for r in rows:
+        cond, col, dur = r["condition"], int(r["column"]), r["cycle_duration_s"]
+        j = col_of[(cond, col)]
         notes = [f"level shifts fitted as offsets: "
                  + ", ".join(f"{jt} {q} {fits[(cond, jt, q)].n_shifts(j)}"
                              for jt in JOINTS for q in QUANTITIES),
@@ -411,7 +440,7 @@ def load_trials(data_dir: str | os.PathLike | None = None, n_frames: int | None 
             knee_angle_speed_rad_s=rates[(cond, "knee", "angle")][:, j] * deg / dur,
             hip_moment_nm=values[(cond, "hip", "moment")][:, j].copy(),
             knee_moment_nm=values[(cond, "knee", "moment")][:, j].copy(),
-            source=f"bonab2021:{root} " + " ".join(files) + f" column {j} + {TRIALS_CSV}",
+            source=f"bonab2021:{root} " + " ".join(files) + f" column {col} + {TRIALS_CSV}",
             notes=tuple(notes),
             carried_load_kg=max(0.0, float(r["mass_in_source_kg"]) - float(r["body_mass_kg"])),
         ))

@@ -1,16 +1,31 @@
-"""`solver build-db`: the whole grid on every trial, written atomically into the DuckDB store."""
+"""`solver build-db`: every trial × configuration, solved in work units and streamed into the store.
+
+The grid is cut into work units — (trial × a chunk of at most :data:`UNIT_CONFIGS` consecutive
+configurations) — that an executor runs: the local process pool (default) or a Dask distributed
+cluster (``executor='dask'``, optional extra ``exopareto[dask]``). A unit's geometry is the
+trial's (computed once per trial on the worker) and its results are sampled at the profile gait
+percents on the worker, so what comes back is small and store-ready. The main process writes the
+units into the temporary store as they complete, in batches of about
+:data:`WRITE_BATCH_SIMULATIONS` simulations (``store.append_simulations``; ids are
+``first_sim_id + trial_index × configurations + configuration_index``, independent of completion
+order), with a bounded number of units in flight: peak memory does not grow with the grid.
+The store is still written atomically (``store.atomic_store``): a crash leaves the previous
+store as it was. docs/solver.md "Scaling".
+"""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
 import sys
+import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections import Counter, OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 import polars as pl
@@ -21,28 +36,56 @@ from exopareto.datasets.trial import Trial
 
 from . import __version__, reactions
 from .grid import Configuration, standard_grid
-from .simulate import SolverOptions, TrialResults, muscle_parameters, profile_indices, simulate_trial
+from .simulate import (CONFIG_CHUNK, SolverOptions, TrialGeometry, TrialResults, muscle_parameters,
+                       profile_indices, simulate_trial, trial_geometry)
 
 SOURCE = "exopareto"
+
+#: Configurations per work unit (a multiple of CONFIG_CHUNK, so a unit's batches are the same
+#: as a whole trial's and the results do not depend on the unit size). 128 configurations ×
+#: 500 frames: ~40 MB of working arrays on the worker, ~20 MB of results sent back.
+UNIT_CONFIGS = 2 * CONFIG_CHUNK
+
+#: DuckDB buffer-pool limit of the writer (the rest of the process is the in-flight results).
+WRITER_MEMORY_LIMIT = "128MB"
+
+#: Finished units are buffered in the main process and written once this many simulations are
+#: waiting (≈ 70 MB of rows at 500 frames / 29 muscles): DuckDB compresses full row groups of
+#: 122,880 rows well, whereas one insert per small unit costs twice the time and 40 % more file.
+WRITE_BATCH_SIMULATIONS = 512
+
+EXECUTORS = ("local", "dask")
+
+#: Columns of the simulations rows produced by the solver (dtypes fixed so that a chunk with an
+#: all-null column, e.g. only unassisted simulations, writes like any other).
+_SIM_SCHEMA = {
+    "subject_id": pl.Utf8, "trial": pl.Int64, "condition": pl.Utf8, "device": pl.Utf8, "label": pl.Utf8,
+    "status": pl.Utf8, "n_frames": pl.Int64, "n_frames_failed": pl.Int64, "sim_key": pl.Int64,
+}
 
 
 @dataclass
 class TrialFrames:
-    """Store-ready rows of one trial (sim_key local to the trial, renumbered when merged)."""
+    """Store-ready rows of some simulations of one trial, as plain arrays (cheap to pickle).
+
+    ``sim_key`` numbers the source's simulations (see :func:`plan_units`); ``muscle_idx`` indexes
+    ``muscles``.
+    """
 
     simulations: list[dict]
     profiles: dict[str, np.ndarray]
     activations: dict[str, np.ndarray]
+    muscles: tuple[str, ...] = ()
     reaction_profiles: dict[str, np.ndarray] | None = None   #: wide, as table reaction_profiles
     reaction_peaks: dict[str, np.ndarray] | None = None      #: long, codes for joint/direction/phase
 
 
-def reaction_columns(res: TrialResults, idx: np.ndarray, pct: np.ndarray) -> tuple[dict, dict]:
+def reaction_columns(res: TrialResults, idx: np.ndarray, pct: np.ndarray, first_key: int = 0) -> tuple[dict, dict]:
     """Reaction profile rows (at the profile frames ``idx``) and per-phase peak rows (over every
     solver frame) of a trial's results; joint/direction/phase as integer codes into
-    reactions.JOINTS / DIRECTIONS / PEAK_PHASES."""
+    reactions.JOINTS / DIRECTIONS / PEAK_PHASES; ``sim_key`` from ``first_key``."""
     c = len(res.configs)
-    prof = {"sim_key": np.repeat(np.arange(c), idx.size), "gait_pct": np.tile(pct, c)}
+    prof = {"sim_key": np.repeat(np.arange(c, dtype=np.int64) + first_key, idx.size), "gait_pct": np.tile(pct, c)}
     for j, joint in enumerate(reactions.JOINTS):
         for d, direction in enumerate(reactions.DIRECTIONS):
             prof[f"{joint}_{direction}_n"] = res.reaction_n[:, idx, j, d].ravel()
@@ -50,17 +93,20 @@ def reaction_columns(res: TrialResults, idx: np.ndarray, pct: np.ndarray) -> tup
     pk = reactions.reaction_peaks(res.reaction_n, res.muscle_reaction_n, res.gait_pct, res.trial.toe_off_pct)
     nj, nd, nph = len(reactions.JOINTS), len(reactions.DIRECTIONS), len(reactions.PEAK_PHASES)
     grid = np.indices((c, nj, nd, nph)).reshape(4, -1)
-    peaks = {"sim_key": grid[0], "joint_idx": grid[1], "direction_idx": grid[2], "phase_idx": grid[3],
-             "peak_n": pk.peak_n.ravel(), "peak_signed_n": pk.signed_n.ravel(),
+    peaks = {"sim_key": grid[0].astype(np.int64) + first_key, "joint_idx": grid[1], "direction_idx": grid[2],
+             "phase_idx": grid[3], "peak_n": pk.peak_n.ravel(), "peak_signed_n": pk.signed_n.ravel(),
              "peak_gait_pct": pk.gait_pct.ravel(), "muscle_peak_n": pk.muscle_peak_n.ravel()}
     return prof, peaks
 
 
-def results_to_frames(res: TrialResults, step_pct: float = 1.0) -> TrialFrames:
-    """Sample a trial's results at the profile gait percents and flatten them into columns."""
+def results_to_frames(res: TrialResults, step_pct: float = 1.0, first_key: int = 0) -> TrialFrames:
+    """Sample a trial's results at the profile gait percents and flatten them into columns.
+
+    ``first_key``: ``sim_key`` of the first configuration of ``res`` (the others follow).
+    """
     idx, pct = profile_indices(res.gait_pct, step_pct)
     c, p, m = len(res.configs), idx.size, len(res.muscles)
-    key = np.repeat(np.arange(c), p)
+    key = np.repeat(np.arange(c, dtype=np.int64) + first_key, p)
     prof = {
         "sim_key": key,
         "gait_pct": np.tile(pct, c),
@@ -85,51 +131,29 @@ def results_to_frames(res: TrialResults, step_pct: float = 1.0) -> TrialFrames:
         prof[col] = np.where(none_rows, np.nan, prof[col])
     # activations (c, p, m) → long rows ordered sim, muscle, pct
     acts = {
-        "sim_key": np.repeat(np.arange(c), m * p),
-        "muscle_idx": np.tile(np.repeat(np.arange(m), p), c),
+        "sim_key": np.repeat(np.arange(c, dtype=np.int64) + first_key, m * p),
+        "muscle_idx": np.tile(np.repeat(np.arange(m, dtype=np.int16), p), c),
         "gait_pct": np.tile(pct, c * m),
         "activation": res.activation[:, idx, :].transpose(0, 2, 1).ravel(),
         "force_n": res.force_n[:, idx, :].transpose(0, 2, 1).ravel(),
         "metabolic_w": res.muscle_metabolic_w[:, idx, :].transpose(0, 2, 1).ravel(),
     }
-    sims = [dict(s, sim_key=i) for i, s in enumerate(res.scalars)]
-    rprof, rpeaks = reaction_columns(res, idx, pct) if res.reaction_n is not None else (None, None)
-    return TrialFrames(sims, prof, acts, rprof, rpeaks)
+    sims = [dict(s, sim_key=first_key + i) for i, s in enumerate(res.scalars)]
+    rprof, rpeaks = (reaction_columns(res, idx, pct, first_key) if res.reaction_n is not None else (None, None))
+    return TrialFrames(sims, prof, acts, tuple(res.muscles), rprof, rpeaks)
 
 
-def _run_one(args) -> TrialFrames:
-    trial, configs, options = args
-    return results_to_frames(simulate_trial(trial, configs, options), options.profile_step_pct)
+def _concat_frames(parts: list[TrialFrames]) -> TrialFrames:
+    if len(parts) == 1:
+        return parts[0]
 
+    def cat(name):
+        if any(getattr(p, name) is None for p in parts):
+            return None
+        return {k: np.concatenate([getattr(p, name)[k] for p in parts]) for k in getattr(parts[0], name)}
 
-def trials_frame(trials: Iterable[Trial]) -> pl.DataFrame:
-    return pl.DataFrame([{
-        "subject_id": t.subject_id, "trial": t.trial, "condition": t.condition,
-        "body_mass_kg": t.body_mass_kg, "cycle_duration_s": t.cycle_duration_s,
-        "toe_off_pct": t.toe_off_pct, "toe_off_estimated": t.toe_off_estimated,
-        "primary_leg": t.primary_leg} for t in trials])
-
-
-def run_grid(trials: list[Trial], configs: list[Configuration], options: SolverOptions, jobs: int = 1,
-             progress: Callable[[int, int, Trial], None] | None = None) -> list[TrialFrames]:
-    """Simulate every trial × configuration; ``progress(done, total, trial)`` after each trial."""
-    work = [(t, configs, options) for t in trials]
-    out: list[TrialFrames] = []
-    if jobs <= 1:
-        for i, w in enumerate(work):
-            out.append(_run_one(w))
-            if progress:
-                progress(i + 1, len(work), w[0])
-        return out
-    import multiprocessing as mp
-
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-        for i, frames in enumerate(pool.map(_run_one, work, chunksize=1)):
-            out.append(frames)
-            if progress:
-                progress(i + 1, len(work), work[i][0])
-    return out
+    return TrialFrames([s for p in parts for s in p.simulations], cat("profiles"), cat("activations"),
+                       parts[0].muscles, cat("reaction_profiles"), cat("reaction_peaks"))
 
 
 def _codes_to_names(df: pl.DataFrame, column: str, names: tuple[str, ...]) -> pl.DataFrame:
@@ -137,41 +161,251 @@ def _codes_to_names(df: pl.DataFrame, column: str, names: tuple[str, ...]) -> pl
     return df.with_columns(cat.gather(df[f"{column}_idx"]).alias(column)).drop(f"{column}_idx")
 
 
-def merge_reaction_frames(frames: list[TrialFrames]) -> tuple[pl.DataFrame | None, pl.DataFrame | None]:
-    """The reaction_profiles and reaction_peaks frames of trials (sim_key renumbered as in
-    :func:`merge_frames`), or (None, None) when the results carry no reactions."""
-    if not frames or any(f.reaction_profiles is None for f in frames):
+def reaction_store_frames(frames: TrialFrames) -> tuple[pl.DataFrame | None, pl.DataFrame | None]:
+    """The reaction_profiles and reaction_peaks frames (with ``sim_key``), or (None, None) when the
+    results carry no reactions."""
+    if frames.reaction_profiles is None or frames.reaction_peaks is None:
         return None, None
-    profs, peaks, offset = [], [], 0
-    for f in frames:
-        profs.append({k: (v + offset if k == "sim_key" else v) for k, v in f.reaction_profiles.items()})
-        peaks.append({k: (v + offset if k == "sim_key" else v) for k, v in f.reaction_peaks.items()})
-        offset += len(f.simulations)
-    prof_df = pl.DataFrame({k: np.concatenate([p[k] for p in profs]) for k in profs[0]})
-    peak_df = pl.DataFrame({k: np.concatenate([p[k] for p in peaks]) for k in peaks[0]}).fill_nan(None)
+    prof_df = pl.DataFrame(frames.reaction_profiles)
+    peak_df = pl.DataFrame(frames.reaction_peaks).fill_nan(None)
     for col, names in (("joint", reactions.JOINTS), ("direction", reactions.DIRECTIONS),
                        ("phase", reactions.PEAK_PHASES)):
         peak_df = _codes_to_names(peak_df, col, names)
     return prof_df, peak_df
 
 
-def merge_frames(frames: list[TrialFrames], muscles: tuple[str, ...]) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
-    sims, profs, acts = [], [], []
-    offset = 0
+def merge_frames(frames: list[TrialFrames], muscles: tuple[str, ...] | None = None
+                 ) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
+    """(simulations, profiles, muscle_activations) of whole trials' frames (each numbered from
+    sim_key 0, as ``results_to_frames(res)`` gives them), renumbered one after the other."""
+    parts, offset = [], 0
     for f in frames:
-        for s in f.simulations:
-            sims.append(dict(s, sim_key=s["sim_key"] + offset))
-        profs.append({k: (v + offset if k == "sim_key" else v) for k, v in f.profiles.items()})
-        acts.append({k: (v + offset if k == "sim_key" else v) for k, v in f.activations.items()})
+        parts.append(_offset_frames(f, offset, muscles))
         offset += len(f.simulations)
-    sims_df = pl.DataFrame(sims, infer_schema_length=None)
-    prof_df = pl.DataFrame({k: np.concatenate([p[k] for p in profs]) for k in profs[0]}).fill_nan(None)
-    act_cols = {k: np.concatenate([a[k] for a in acts]) for k in acts[0]}
-    names = pl.Series("muscle", list(muscles), dtype=pl.Categorical)
-    act_df = pl.DataFrame(act_cols).with_columns(
-        names.gather(pl.Series(act_cols["muscle_idx"])).cast(pl.Utf8).alias("muscle")
-    ).drop("muscle_idx")
-    return sims_df, prof_df, act_df
+    return to_store_frames(_concat_frames(parts))
+
+
+def _offset_frames(f: TrialFrames, offset: int, muscles=None) -> TrialFrames:
+    def shift(d):
+        return None if d is None else {k: (v + offset if k == "sim_key" else v) for k, v in d.items()}
+
+    return TrialFrames([dict(s, sim_key=s["sim_key"] + offset) for s in f.simulations], shift(f.profiles),
+                       shift(f.activations), tuple(muscles) if muscles is not None else f.muscles,
+                       shift(f.reaction_profiles), shift(f.reaction_peaks))
+
+
+def to_store_frames(frames: TrialFrames) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
+    """(simulations, profiles, muscle_activations) polars frames with ``sim_key``, as
+    :func:`exopareto.store.append_simulations` takes them (NaN profile values → NULL)."""
+    sims = pl.DataFrame(frames.simulations, infer_schema_length=None,
+                        schema_overrides={k: v for k, v in _SIM_SCHEMA.items()
+                                          if frames.simulations and k in frames.simulations[0]})
+    nulls = [c for c, t in sims.schema.items() if t == pl.Null]
+    if nulls:
+        sims = sims.with_columns(pl.col(nulls).cast(pl.Float64))
+    prof = pl.DataFrame(frames.profiles).fill_nan(None)
+    names = list(frames.muscles)
+    act = {k: v for k, v in frames.activations.items() if k != "muscle_idx"}
+    muscle = pl.Series("muscle", names, dtype=pl.Enum(names)).gather(
+        pl.Series(frames.activations["muscle_idx"].astype(np.int64)))
+    # the muscle names go to DuckDB as a dictionary-encoded (Enum) column: the stored VARCHARs are
+    # the same, without materialising one string per row first
+    acts = pl.DataFrame(act).with_columns(muscle).select(
+        "sim_key", "muscle", "gait_pct", "activation", "force_n", "metabolic_w")
+    return sims, prof, acts
+
+
+# ---------------------------------------------------------------------------------------- units
+@dataclass(frozen=True)
+class WorkUnit:
+    """Configurations ``start:stop`` of trial ``trial_index``; its first ``sim_key`` is
+    ``trial_index × n_configurations + start`` (the order of the whole grid, trial-major)."""
+
+    trial_index: int
+    start: int
+    stop: int
+    first_key: int
+
+    @property
+    def size(self) -> int:
+        return self.stop - self.start
+
+
+def plan_units(n_trials: int, n_configs: int, unit_configs: int = UNIT_CONFIGS) -> list[WorkUnit]:
+    """Work units of a grid, trial-major; ``unit_configs`` is rounded up to a multiple of
+    :data:`~exopareto.solver.simulate.CONFIG_CHUNK` (so every unit solves the same batches as a
+    whole-trial solve)."""
+    if unit_configs < 1:
+        raise ValueError(f"unit_configs {unit_configs}: must be ≥ 1")
+    size = -(-int(unit_configs) // CONFIG_CHUNK) * CONFIG_CHUNK
+    return [WorkUnit(t, s, min(s + size, n_configs), t * n_configs + s)
+            for t in range(n_trials) for s in range(0, n_configs, size)]
+
+
+_GEOMETRY_CACHE: OrderedDict = OrderedDict()
+_GEOMETRY_LOCK = threading.Lock()   # MuscleModel reuses one MjData: one geometry at a time
+_GEOMETRY_CACHE_SIZE = 4
+
+
+def _trial_fingerprint(trial: Trial, variant: str) -> tuple:
+    h = hashlib.sha256()
+    for a in (trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s,
+              trial.knee_angle_speed_rad_s):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return (variant, trial.subject_id, trial.trial, trial.condition, trial.n_frames, h.hexdigest())
+
+
+def worker_geometry(trial: Trial, variant: str, joint_reactions: bool = True) -> TrialGeometry:
+    """The trial's geometry (and joint-reaction geometry), computed once per worker process and kept
+    for the trial's next units (a small LRU keyed by the trial's kinematics). Thread-safe."""
+    key = _trial_fingerprint(trial, variant) + (bool(joint_reactions),)
+    with _GEOMETRY_LOCK:
+        geo = _GEOMETRY_CACHE.get(key)
+        if geo is None:
+            geo = trial_geometry(trial, variant, joint_reactions)
+            _GEOMETRY_CACHE[key] = geo
+            while len(_GEOMETRY_CACHE) > _GEOMETRY_CACHE_SIZE:
+                _GEOMETRY_CACHE.popitem(last=False)
+        else:
+            _GEOMETRY_CACHE.move_to_end(key)
+        return geo
+
+
+def locked_trial_geometry(trial: Trial, variant: str, joint_reactions: bool = True) -> TrialGeometry:
+    """:func:`~exopareto.solver.simulate.trial_geometry` under the per-process model lock (Dask
+    runs it as one task per trial; workers may run several tasks in threads)."""
+    with _GEOMETRY_LOCK:
+        return trial_geometry(trial, variant, joint_reactions)
+
+
+def solve_unit(trial: Trial, configs: list[Configuration], options: SolverOptions, first_key: int,
+               geometry: TrialGeometry | None = None) -> TrialFrames:
+    """Solve one work unit (runs on a worker) and return its store-ready rows.
+
+    Solved in batches of CONFIG_CHUNK configurations, each sampled at the profile gait percents
+    right away, so the worker never holds more than one batch's full-frame arrays.
+    """
+    if geometry is None:
+        geometry = worker_geometry(trial, options.variant, options.joint_reactions)
+    parts = []
+    for i in range(0, len(configs), CONFIG_CHUNK):
+        res = simulate_trial(trial, list(configs[i:i + CONFIG_CHUNK]), options, geometry=geometry)
+        parts.append(results_to_frames(res, options.profile_step_pct, first_key + i))
+        del res
+    return _concat_frames(parts)
+
+
+def _solve_unit_args(args) -> TrialFrames:
+    return solve_unit(*args)
+
+
+# ------------------------------------------------------------------------------------ executors
+def _pool_context():
+    import multiprocessing as mp
+
+    return mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+
+
+def run_units_local(trials: list[Trial], configs: list[Configuration], options: SolverOptions,
+                    units: list[WorkUnit], jobs: int = 1, window: int | None = None
+                    ) -> Iterator[tuple[WorkUnit, TrialFrames]]:
+    """Run work units in this process (``jobs`` ≤ 1) or a local process pool; yield
+    ``(unit, frames)`` as units complete, with at most ``window`` units in flight (default
+    2 × jobs) so that finished results never pile up."""
+    if jobs <= 1:
+        for u in units:
+            yield u, solve_unit(trials[u.trial_index], configs[u.start:u.stop], options, u.first_key)
+        return
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    window = max(jobs, window or 2 * jobs)
+    todo = iter(units)
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=_pool_context()) as pool:
+        pending = {}
+
+        def submit_next() -> bool:
+            u = next(todo, None)
+            if u is None:
+                return False
+            args = (trials[u.trial_index], configs[u.start:u.stop], options, u.first_key)
+            pending[pool.submit(_solve_unit_args, args)] = u
+            return True
+
+        while len(pending) < window and submit_next():
+            pass
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                u = pending.pop(fut)
+                frames = fut.result()
+                submit_next()
+                yield u, frames
+
+
+def run_units_dask(trials: list[Trial], configs: list[Configuration], options: SolverOptions,
+                   units: list[WorkUnit], scheduler, window: int | None = None
+                   ) -> Iterator[tuple[WorkUnit, TrialFrames]]:
+    """Run work units on a Dask distributed cluster; yield ``(unit, frames)`` as they complete.
+
+    ``scheduler``: a scheduler address (``'tcp://host:8786'``), or a ``distributed.Client`` /
+    ``LocalCluster`` already made. The trials are scattered once; the geometry of each trial is
+    one task (run once, on a worker) that its units depend on, so Dask moves that ~1 MB result
+    to where the units run. At most ``window`` units are in flight (default 2 × the cluster's
+    threads, ≥ 4), which bounds the memory of the client and of the workers. The workers need
+    exopareto installed (same version) and the MyoLeg model in their cache or compilable.
+    """
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise RuntimeError("--executor dask needs Dask distributed: pip install 'exopareto[dask]'") from None
+    own = not isinstance(scheduler, Client)
+    client = Client(scheduler) if own else scheduler
+    try:
+        nthreads = sum(client.nthreads().values()) or 1
+        window = max(1, window or max(4, 2 * nthreads))
+        trial_futs = client.scatter(list(trials))
+        geo_futs: dict[int, object] = {}
+        left = Counter(u.trial_index for u in units)
+        todo = iter(units)
+        meta: dict = {}
+        ac = as_completed()
+
+        def submit_next() -> None:
+            u = next(todo, None)
+            if u is None:
+                return
+            i = u.trial_index
+            if i not in geo_futs:
+                geo_futs[i] = client.submit(locked_trial_geometry, trial_futs[i], options.variant,
+                                            options.joint_reactions, pure=False)
+            fut = client.submit(solve_unit, trial_futs[i], configs[u.start:u.stop], options, u.first_key,
+                                geo_futs[i], pure=False)
+            meta[fut.key] = u
+            ac.add(fut)
+
+        for _ in range(window):
+            submit_next()
+        for fut in ac:
+            u = meta.pop(fut.key)
+            frames = fut.result()
+            fut.release()
+            left[u.trial_index] -= 1
+            if left[u.trial_index] == 0:
+                geo_futs.pop(u.trial_index).release()
+            submit_next()
+            yield u, frames
+    finally:
+        if own:
+            client.close()
+
+
+# ---------------------------------------------------------------------------------------- build
+def trials_frame(trials: Iterable[Trial]) -> pl.DataFrame:
+    return pl.DataFrame([{
+        "subject_id": t.subject_id, "trial": t.trial, "condition": t.condition,
+        "body_mass_kg": t.body_mass_kg, "cycle_duration_s": t.cycle_duration_s,
+        "toe_off_pct": t.toe_off_pct, "toe_off_estimated": t.toe_off_estimated,
+        "primary_leg": t.primary_leg} for t in trials])
 
 
 def provenance(data_dir: Path, options: SolverOptions, configs: list[Configuration], checksum: str) -> dict:
@@ -210,23 +444,9 @@ def _template_source() -> str:
         return f"unavailable: {exc}"
 
 
-def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_limits=None, jobs: int = 1,
-             options: SolverOptions = SolverOptions(), progress=None, trial_filter=None) -> dict:
-    """Run the grid and write it into ``db_path`` atomically. Returns a summary dict."""
-    t0 = time.perf_counter()
-    data_dir = Path(data_dir) if data_dir else bonab2021.default_data_dir()
-    trials = bonab2021.load_trials(data_dir, n_frames=options.n_frames)
-    if trial_filter:
-        trials = [t for t in trials if trial_filter(t)]
-    checksum = bonab2021.data_checksum(data_dir)
-    configs = standard_grid(extra_limits)
+def muscles_frame(options: SolverOptions) -> pl.DataFrame:
     params = muscle_parameters(options.variant, options.specific_tension_pa)
-    t_load = time.perf_counter() - t0
-    frames = run_grid(trials, configs, options, jobs=jobs, progress=progress)
-    t_solve = time.perf_counter() - t0 - t_load
-    sims, prof, acts = merge_frames(frames, params.names)
-    rprof, rpeaks = merge_reaction_frames(frames)
-    muscles_df = pl.DataFrame({
+    return pl.DataFrame({
         "muscle": list(params.names),
         "max_isometric_force_n": params.max_isometric_force_n,
         "optimal_fiber_length_m": params.optimal_fiber_length_m,
@@ -236,18 +456,81 @@ def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_l
         "crosses_hip": params.crosses_hip,
         "crosses_knee": params.crosses_knee,
     })
-    with store.atomic_store(db_path, replacing_source=SOURCE) as con:
+
+
+def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_limits=None, jobs: int = 1,
+             options: SolverOptions = SolverOptions(), progress=None, trial_filter=None,
+             executor: str = "local", scheduler=None, unit_configs: int = UNIT_CONFIGS,
+             window: int | None = None, write_batch: int = WRITE_BATCH_SIMULATIONS) -> dict:
+    """Run the grid and stream it into ``db_path`` (atomically). Returns a summary dict.
+
+    ``executor``: 'local' (this process for ``jobs`` ≤ 1, else a process pool of ``jobs``) or
+    'dask' (``scheduler``: address or Client). ``progress(done, total, trial)`` is called after
+    each work unit with the simulations done and in total and the unit's trial. ``unit_configs``:
+    configurations per work unit; ``window``: units in flight; ``write_batch``: simulations
+    buffered per store write.
+    Summary times (s): ``load_s`` start-up (data, model), ``solve_s`` the streaming phase (solving
+    and writing overlap), ``write_s`` the part of it the main process spent writing chunks,
+    ``finish_s`` the final checkpoint and rename, ``total_s``.
+    """
+    if executor not in EXECUTORS:
+        raise ValueError(f"--executor {executor!r}: expected one of {', '.join(EXECUTORS)}")
+    if executor == "dask" and scheduler is None:
+        raise ValueError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    t0 = time.perf_counter()
+    data_dir = Path(data_dir) if data_dir else bonab2021.default_data_dir()
+    trials = bonab2021.load_trials(data_dir, n_frames=options.n_frames)
+    if trial_filter:
+        trials = [t for t in trials if trial_filter(t)]
+    checksum = bonab2021.data_checksum(data_dir)
+    configs = standard_grid(extra_limits)
+    muscles_df = muscles_frame(options)    # loads the model here: forked workers inherit it
+    units = plan_units(len(trials), len(configs), unit_configs)
+    total = len(trials) * len(configs)
+    t_load = time.perf_counter() - t0
+    if executor == "local":
+        stream = run_units_local(trials, configs, options, units, jobs=jobs, window=window)
+    else:
+        stream = run_units_dask(trials, configs, options, units, scheduler, window=window)
+    status: Counter = Counter()
+    t_write = 0.0
+    with store.atomic_store(db_path, replacing_source=SOURCE, memory_limit=WRITER_MEMORY_LIMIT) as con:
         store.upsert_trials(con, trials_frame(trials))
-        n = store.replace_source(con, SOURCE, sims, prof, acts, muscles_df,
-                                 provenance(data_dir, options, configs, checksum),
-                                 reaction_profiles=rprof, reaction_peaks=rpeaks)
-    total = time.perf_counter() - t0
-    status = sims.group_by("status").len().sort("status")
+        first_id = store.begin_source(con, SOURCE)
+        done = 0
+        buffer: list[TrialFrames] = []
+
+        def flush() -> None:
+            nonlocal t_write
+            tw = time.perf_counter()
+            merged = _concat_frames(buffer)
+            sims, prof, acts = to_store_frames(merged)
+            rprof, rpeaks = reaction_store_frames(merged)
+            store.append_simulations(con, SOURCE, first_id, sims, prof, acts,
+                                     reaction_profiles=rprof, reaction_peaks=rpeaks)
+            buffer.clear()
+            t_write += time.perf_counter() - tw
+
+        for unit, frames in stream:
+            status.update(s["status"] for s in frames.simulations)
+            buffer.append(frames)
+            del frames
+            if sum(len(f.simulations) for f in buffer) >= write_batch:
+                flush()
+            done += unit.size
+            if progress:
+                progress(done, total, trials[unit.trial_index])
+        if buffer:
+            flush()
+        n = store.finish_source(con, SOURCE, muscles_df, provenance(data_dir, options, configs, checksum))
+        t_solve = time.perf_counter() - t0 - t_load
+    elapsed = time.perf_counter() - t0
     return {
         "db": str(db_path), "simulations": n, "trials": len(trials), "configurations_per_trial": len(configs),
-        "frames_per_simulation": options.n_frames, "load_s": round(t_load, 3), "solve_s": round(t_solve, 3),
-        "write_s": round(total - t_load - t_solve, 3), "total_s": round(total, 3),
-        "status_counts": dict(zip(status["status"].to_list(), status["len"].to_list())),
+        "frames_per_simulation": options.n_frames, "executor": executor, "jobs": jobs if executor == "local" else None,
+        "work_units": len(units), "load_s": round(t_load, 3), "solve_s": round(t_solve, 3),
+        "write_s": round(t_write, 3), "finish_s": round(elapsed - t_load - t_solve, 3), "total_s": round(elapsed, 3),
+        "status_counts": dict(sorted(status.items())),
     }
 
 
@@ -256,12 +539,14 @@ def default_jobs() -> int:
 
 
 def progress_printer(stream=sys.stderr):
-    """A progress callback: a rich bar on a terminal, plain lines otherwise."""
+    """A progress callback ``(done, total, trial)`` in simulations: a rich bar on a terminal,
+    plain lines otherwise (at most one per trial's worth of simulations)."""
     if stream.isatty():
         try:
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-            bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total} trials"),
+            bar = Progress(TextColumn("{task.description}"), BarColumn(),
+                           TextColumn("{task.completed}/{task.total} simulations"),
                            TimeRemainingColumn(), transient=True)
             state = {"task": None}
 
@@ -277,7 +562,12 @@ def progress_printer(stream=sys.stderr):
         except ImportError:
             pass
 
+    last = {"t": 0.0}
+
     def plain(done, total, trial):
-        print(f"[{done}/{total}] trial {trial.subject_id}/{trial.trial} {trial.condition} done",
-              file=stream, flush=True)
+        now = time.monotonic()
+        if done == total or now - last["t"] >= 1.0:
+            last["t"] = now
+            print(f"[{done}/{total} simulations] {100.0 * done / total:5.1f} %  last: trial "
+                  f"{trial.subject_id}/{trial.trial} {trial.condition}", file=stream, flush=True)
     return plain

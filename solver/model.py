@@ -24,9 +24,12 @@ Conventions (checked by tests/test_model_geometry.py and documented in docs/mode
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib.metadata
+import os
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -166,6 +169,11 @@ class PathGeometry:
     parent: np.ndarray
 
 
+# The solver never renders: without this, ``import mujoco`` also loads its OpenGL (GLFW) context
+# module, ~0.1 s of every command's start-up. A user's own MUJOCO_GL setting is kept.
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+
 def _mujoco():
     import mujoco
 
@@ -173,12 +181,13 @@ def _mujoco():
 
 
 def _compile_myolegs():
-    """Compile MyoLeg's bilateral legs (``build_spec("myolegs")``), ~0.5 s."""
+    """Compile MyoLeg's bilateral legs (``build_spec("myolegs")``) from its MJCF, ~1 s."""
     import mujoco
     from myo_sim.build.compose import build_spec
 
     # myo_sim's composition attaches the legs' sub-spec with prefix="" — harmless for compiling
-    # (we never save the model). MuJoCo reports it twice: as a Python UserWarning and through its
+    # (the message concerns saving the spec as XML; load_myolegs saves only the compiled binary
+    # model). MuJoCo reports it twice: as a Python UserWarning and through its
     # C warning handler, whose default prints to stdout and appends to ./MUJOCO_LOG.TXT. During
     # the compile we route the C handler into Python: that known message is dropped, any other
     # MuJoCo warning is re-issued as a RuntimeWarning; the previous handler is restored after.
@@ -196,6 +205,81 @@ def _compile_myolegs():
         if harmless not in message:
             warnings.warn(f"MuJoCo: {message}", RuntimeWarning, stacklevel=2)
     return model
+
+
+#: Version of the compiled-model cache layout; bump when what is cached (or how) changes.
+MODEL_CACHE_FORMAT = 1
+#: The myo-sim spec compiled for every variant (variants only select muscles of it).
+_MYOSIM_SPEC = "myolegs"
+
+
+def model_cache_dir() -> Path:
+    """Folder of the compiled-model cache: ``$EXOPARETO_CACHE_DIR`` or the user cache directory
+    (platformdirs: ``$XDG_CACHE_HOME/exopareto`` or ``~/.cache/exopareto`` on Linux) + ``/models``."""
+    env = os.environ.get("EXOPARETO_CACHE_DIR")
+    if env:
+        return Path(env) / "models"
+    try:
+        from platformdirs import user_cache_dir
+
+        base = Path(user_cache_dir("exopareto", appauthor=False))
+    except ImportError:  # pragma: no cover - platformdirs is a dependency
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "exopareto"
+    return base / "models"
+
+
+def model_cache_path() -> Path:
+    """Cache file of the compiled MyoLeg model, keyed by everything that determines it: the myo-sim
+    spec name and version, the MuJoCo version (the binary format is MuJoCo's own and version-bound)
+    and :data:`MODEL_CACHE_FORMAT`. Every variant shares it (a variant only selects muscles)."""
+    key = (f"{_MYOSIM_SPEC}-myosim{_package_version('myo-sim')}-mujoco{_mujoco().__version__}"
+           f"-f{MODEL_CACHE_FORMAT}")
+    return model_cache_dir() / f"{key}.mjb"
+
+
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 22), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def load_myolegs(use_cache: bool | None = None):
+    """The compiled MyoLeg model (``mujoco.MjModel``) and how it was obtained ('cache' | 'compiled').
+
+    MuJoCo's binary model (``mj_saveModel``) is a byte image of the compiled ``mjModel``: loading
+    it (``MjModel.from_binary_path``, ~0.1 s) gives the same arrays as compiling the MJCF (~1 s;
+    tests/solver/test_model_cache.py checks the geometry is bit-identical). The file is written to a
+    temporary name and renamed into place, with a SHA-256 sidecar; a missing, truncated or otherwise
+    corrupt cache (checksum mismatch or a load error) is rebuilt. ``use_cache=False`` (or
+    ``EXOPARETO_MODEL_CACHE=0``) always compiles and never writes.
+    """
+    mujoco = _mujoco()
+    if use_cache is None:
+        use_cache = os.environ.get("EXOPARETO_MODEL_CACHE", "1") not in ("0", "false", "no", "off")
+    if not use_cache:
+        return _compile_myolegs(), "compiled"
+    path = model_cache_path()
+    digest = path.with_name(path.name + ".sha256")
+    if path.is_file() and digest.is_file():
+        try:
+            if digest.read_text().strip() == _sha256_file(path):
+                return mujoco.MjModel.from_binary_path(str(path)), "cache"
+        except (OSError, ValueError, RuntimeError):
+            pass  # unreadable or corrupt: rebuilt below
+    model = _compile_myolegs()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        mujoco.mj_saveModel(model, str(tmp), None)
+        tmp_digest = digest.with_name(f".{digest.name}.tmp-{os.getpid()}")
+        tmp_digest.write_text(_sha256_file(tmp) + "\n")
+        os.replace(tmp, path)          # model first: a reader checks it against the digest
+        os.replace(tmp_digest, digest)
+    except OSError:
+        pass  # a read-only or full cache folder only costs the compile next time
+    return model, "compiled"
 
 
 def _package_version(name: str) -> str:
@@ -244,7 +328,10 @@ class MuscleModel:
         mujoco = _mujoco()
         self.variant = variant
         self.spec = VARIANTS[variant]
-        self.mj_model = m = _compile_myolegs()
+        m, origin = load_myolegs()
+        self.mj_model = m
+        #: 'cache' (MuJoCo binary model from the user cache) or 'compiled' (from MyoLeg's MJCF).
+        self.model_origin = origin
         self._data = mujoco.MjData(m)
         self.myo_sim_version = _package_version("myo-sim")
         self.mujoco_version = mujoco.__version__

@@ -188,31 +188,70 @@ def resample_trial(trial: Trial, n_frames: int) -> Trial:
 CONFIG_CHUNK = 64
 
 
-def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOptions = SolverOptions(),
-                   *, _geometry=None, _reaction_geometry=None) -> TrialResults:
-    """Solve the assisted-CMC problem of one trial for every configuration (all frames at once,
-    in batches of :data:`CONFIG_CHUNK` configurations)."""
+@dataclass(frozen=True)
+class TrialGeometry:
+    """Muscle geometry of one trial, computed once and shared by all its configurations.
+
+    ``geo`` at the trial's angles and angular speeds; ``iso_active_force_n`` (n, m), N: active
+    tension per unit activation at the same lengths and zero velocity (the probe's isometric
+    force-length multiplier × F0). ``time_s``: wall time it took (s).
+    """
+
+    geo: object
+    iso_active_force_n: np.ndarray
+    time_s: float = 0.0
+    #: the trial's reactions.ReactionGeometry (None if joint reactions are not computed)
+    reaction: object | None = None
+
+
+def trial_geometry(trial: Trial, variant: str = DEFAULT_VARIANT, joint_reactions: bool = False) -> TrialGeometry:
+    """MuJoCo geometry of a trial's frames (model.MuscleModel.geometry) and its isometric forces,
+    and with ``joint_reactions`` the joint-reaction geometry (one kinematics + tendon pass per
+    frame, reused by every configuration; solver.reactions).
+
+    The isometric forces are MuJoCo's muscle curves at the same musculotendon lengths with zero
+    velocity — exactly what ``geometry(angles, speeds = 0)`` returns, without repeating the
+    kinematics (the lengths do not depend on the speeds).
+    """
     t0 = time.perf_counter()
+    model = get_model(variant)
+    geo = model.geometry(trial.hip_flexion_rad, trial.knee_angle_rad,
+                         trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s)
+    iso, _ = model.muscle_forces(geo.length_m, np.zeros_like(geo.length_m))
+    reaction = None
+    if joint_reactions:
+        reaction = reactions.reaction_geometry(trial, model.path_geometry(trial.hip_flexion_rad, trial.knee_angle_rad))
+    return TrialGeometry(geo, iso, time.perf_counter() - t0, reaction)
+
+
+def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOptions = SolverOptions(),
+                   *, geometry: TrialGeometry | None = None) -> TrialResults:
+    """Solve the assisted-CMC problem of one trial for every configuration (all frames at once,
+    in batches of :data:`CONFIG_CHUNK` configurations).
+
+    ``geometry``: the trial's :func:`trial_geometry`, if already computed. Each simulation's
+    ``solve_time_s`` is the wall time of its batch's solve (QP or collocation, muscle forces,
+    metabolics, joint reactions, scalars) divided by the batch's configurations: it excludes the
+    start-up (model loading) and the trial's geometry.
+    """
     if options.mode not in ("static", "dynamic"):
         raise ValueError(f"mode {options.mode!r}: expected 'static' or 'dynamic'")
-    model = get_model(options.variant)
     params = muscle_parameters(options.variant, options.specific_tension_pa)
     n = trial.n_frames
-    if _geometry is None:
-        _geometry = (
-            model.geometry(trial.hip_flexion_rad, trial.knee_angle_rad,
-                           trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s),
-            model.geometry(trial.hip_flexion_rad, trial.knee_angle_rad, np.zeros(n), np.zeros(n)))
-    if options.joint_reactions and _reaction_geometry is None:
-        # One kinematics + tendon pass per frame, reused by every configuration.
-        _reaction_geometry = reactions.reaction_geometry(
-            trial, model.path_geometry(trial.hip_flexion_rad, trial.knee_angle_rad))
+    if geometry is None:
+        geometry = trial_geometry(trial, options.variant, options.joint_reactions)
+    elif options.joint_reactions and geometry.reaction is None:
+        import dataclasses
+
+        model = get_model(options.variant)
+        geometry = dataclasses.replace(geometry, reaction=reactions.reaction_geometry(
+            trial, model.path_geometry(trial.hip_flexion_rad, trial.knee_angle_rad)))
     if len(configs) > CONFIG_CHUNK:
-        parts = [simulate_trial(trial, list(configs[i:i + CONFIG_CHUNK]), options, _geometry=_geometry,
-                                _reaction_geometry=_reaction_geometry)
+        parts = [simulate_trial(trial, list(configs[i:i + CONFIG_CHUNK]), options, geometry=geometry)
                  for i in range(0, len(configs), CONFIG_CHUNK)]
         return _concat_results(parts)
-    geo, geo_iso = _geometry
+    t0 = time.perf_counter()
+    geo = geometry.geo
     c = len(configs)
     m = len(params.names)
     M = np.stack([trial.hip_moment_nm, trial.knee_moment_nm], axis=1)           # (n, 2)
@@ -249,7 +288,7 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
     # Metabolics (excitation = activation in static mode). The probe's F_iso is the active
     # force-length multiplier f_L = isometric active force / F0 at the frame's length.
     l0 = params.optimal_fiber_length_m
-    f_l = geo_iso.active_force_n / params.max_isometric_force_n[None, :]
+    f_l = geometry.iso_active_force_n / params.max_isometric_force_n[None, :]
 
     def flat(a):
         return np.broadcast_to(a, (c, n, m)).reshape(c * n, m)
@@ -274,9 +313,9 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
                        joint_moment_nm=M, torque_nm=torque, speed_rad_s=speed, power_w=power,
                        muscle_moment_nm=muscle_moment, reserve_nm=reserve, activation=act, force_n=force,
                        muscle_metabolic_w=muscle_w, whole_body_w=whole_body_w, converged=converged)
-    if _reaction_geometry is not None:
-        res.reaction_n, res.muscle_reaction_n = reactions.joint_reactions(_reaction_geometry, force)
-        res.reaction_geometry = _reaction_geometry
+    if options.joint_reactions and geometry.reaction is not None:
+        res.reaction_n, res.muscle_reaction_n = reactions.joint_reactions(geometry.reaction, force)
+        res.reaction_geometry = geometry.reaction
     elapsed = time.perf_counter() - t0
     peak_m = np.abs(M).max(axis=0)                                               # (2,) N·m
     for i, cfg in enumerate(configs):

@@ -10,11 +10,12 @@ from .read import (REACTION_DIRECTIONS, REACTION_JOINTS, list_sources, open_read
                    read_reaction_peaks, read_reaction_profiles, read_simulations, source_summary, store_info)
 from .schema import (DEFAULT_DB, SCHEMA_VERSION, StoreError, ddl_statements, default_db_path, init_schema,
                      read_schema_version)
-from .write import (SIM_TABLES, atomic_store, building_marker, is_being_rebuilt, replace_source,
-                    upsert_configurations, upsert_trials)
+from .write import (SIM_TABLES, append_simulations, atomic_store, begin_source, building_marker, finish_source,
+                    is_being_rebuilt, replace_source, upsert_configurations, upsert_trials)
 
 __all__ = [
-    "DEFAULT_DB", "REACTION_DIRECTIONS", "REACTION_JOINTS", "SCHEMA_VERSION", "SIM_TABLES", "StoreError", "atomic_store", "building_marker",
+    "DEFAULT_DB", "REACTION_DIRECTIONS", "REACTION_JOINTS", "SCHEMA_VERSION", "SIM_TABLES", "StoreError",
+    "append_simulations", "atomic_store", "begin_source", "building_marker", "finish_source",
     "ddl_statements", "default_db_path", "init_schema", "is_being_rebuilt", "list_sources",
     "open_read_only", "read_profiles", "read_reaction_peaks",
     "read_reaction_profiles", "read_schema_version", "read_simulations", "replace_source",

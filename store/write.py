@@ -78,7 +78,9 @@ def _copy_previous(con: duckdb.DuckDBPyConnection, previous: Path, skip_source: 
 
 
 @contextlib.contextmanager
-def atomic_store(db_path: Path | str, replacing_source: str | None = None) -> Iterator[duckdb.DuckDBPyConnection]:
+def atomic_store(db_path: Path | str, replacing_source: str | None = None, *,
+                 memory_limit: str | None = None,
+                 threads: int | None = None) -> Iterator[duckdb.DuckDBPyConnection]:
     """Open a fresh temporary store for writing; rename it into place on success.
 
     If the store exists with the current schema version, its rows are copied into the new file
@@ -86,6 +88,11 @@ def atomic_store(db_path: Path | str, replacing_source: str | None = None) -> It
     rewritten, so the new file carries no dead rows). A store of another schema version is not
     copied (the old file is replaced only on success). On any exception the temporary file is
     removed and the existing store is left exactly as it was.
+
+    ``memory_limit`` (DuckDB's setting, e.g. ``'512MB'``) and ``threads`` bound the writer's own
+    buffer pool and threads: a streaming writer (:func:`append_simulations` chunk after chunk)
+    then keeps a bounded footprint however many rows it writes (DuckDB spills and checkpoints to
+    the temporary file).
     """
     final = Path(db_path)
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -102,7 +109,12 @@ def atomic_store(db_path: Path | str, replacing_source: str | None = None) -> It
                 version = read_schema_version(final)
             except duckdb.Error:
                 version = None
-        con = duckdb.connect(str(tmp))
+        config = {}
+        if memory_limit is not None:
+            config["memory_limit"] = str(memory_limit)
+        if threads is not None:
+            config["threads"] = int(threads)
+        con = duckdb.connect(str(tmp), config=config)
         try:
             init_schema(con)
             if version == SCHEMA_VERSION:
@@ -157,6 +169,72 @@ def upsert_configurations(con: duckdb.DuckDBPyConnection, configs: pl.DataFrame)
         con.unregister("_exo_cfg")
 
 
+def begin_source(con: duckdb.DuckDBPyConnection, source: str) -> int:
+    """Remove every row of ``source`` and return the first free ``sim_id`` for its new rows.
+
+    Then write the source's simulations with :func:`append_simulations` (in one call or in chunks,
+    in any order) and close with :func:`finish_source`.
+    """
+    old_ids = "SELECT sim_id FROM simulations WHERE source = ?"
+    for table in SIM_TABLES:
+        con.execute(f"DELETE FROM {table} WHERE sim_id IN ({old_ids})", [source]).fetchall()
+    con.execute("DELETE FROM simulations WHERE source = ?", [source]).fetchall()
+    con.execute("DELETE FROM muscles WHERE source = ?", [source]).fetchall()
+    con.execute("DELETE FROM provenance WHERE source = ?", [source]).fetchall()
+    return int(con.execute("SELECT coalesce(max(sim_id), 0) + 1 FROM simulations").fetchall()[0][0])
+
+
+def append_simulations(
+    con: duckdb.DuckDBPyConnection,
+    source: str,
+    first_sim_id: int,
+    simulations: pl.DataFrame,
+    profiles: pl.DataFrame | None = None,
+    muscle_activations: pl.DataFrame | None = None,
+    reaction_profiles: pl.DataFrame | None = None,
+    reaction_peaks: pl.DataFrame | None = None,
+) -> int:
+    """Append a chunk of ``source``'s simulations (and their profiles, muscle activations and
+    joint reactions).
+
+    ``sim_key`` (integer) numbers the source's simulations 0, 1, … across all its chunks; the
+    stored ``sim_id`` is ``first_sim_id + sim_key`` (``first_sim_id`` from :func:`begin_source`),
+    so ids do not depend on the order in which chunks are written. ``simulations`` has the
+    columns of table ``simulations`` except ``sim_id`` and ``source``, plus ``sim_key``;
+    ``profiles``, ``muscle_activations``, ``reaction_profiles`` and ``reaction_peaks`` refer to
+    simulations by the same ``sim_key``.
+    Configurations met are upserted into ``configurations``. Returns the chunk's simulation count.
+    """
+    sims = simulations.with_columns(
+        (pl.col("sim_key").cast(pl.Int64) + int(first_sim_id)).alias("sim_id"), pl.lit(source).alias("source")
+    ).drop("sim_key")
+    _insert(con, "simulations", sims)
+    upsert_configurations(con, simulations)
+    for table, df in (("profiles", profiles), ("muscle_activations", muscle_activations),
+                      ("reaction_profiles", reaction_profiles), ("reaction_peaks", reaction_peaks)):
+        if df is not None and df.height:
+            df = df.with_columns((pl.col("sim_key").cast(pl.Int64) + int(first_sim_id)).alias("sim_id")).drop("sim_key")
+            _insert(con, table, df)
+    return sims.height
+
+
+def finish_source(
+    con: duckdb.DuckDBPyConnection,
+    source: str,
+    muscles: pl.DataFrame | None = None,
+    provenance: Mapping[str, object] | None = None,
+) -> int:
+    """Write ``source``'s muscle parameters and provenance (``created_at`` added if absent).
+    Returns the number of simulations of the source now in the store."""
+    if muscles is not None and muscles.height:
+        _insert(con, "muscles", muscles.with_columns(pl.lit(source).alias("source")))
+    prov = dict(provenance or {})
+    prov.setdefault("created_at", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
+    rows = [(source, k, v if isinstance(v, str) else json.dumps(v, default=str)) for k, v in prov.items()]
+    con.executemany("INSERT INTO provenance VALUES (?, ?, ?)", rows)
+    return int(con.execute("SELECT count(*) FROM simulations WHERE source = ?", [source]).fetchall()[0][0])
+
+
 def replace_source(
     con: duckdb.DuckDBPyConnection,
     source: str,
@@ -173,30 +251,11 @@ def replace_source(
     ``simulations`` has the columns of table ``simulations`` except ``sim_id`` and ``source``,
     plus an integer ``sim_key`` unique within the frame; ``profiles``, ``muscle_activations``,
     ``reaction_profiles`` and ``reaction_peaks`` refer to simulations by the same ``sim_key``.
-    Ids are assigned here.
+    Ids are assigned here. (One chunk of :func:`begin_source` / :func:`append_simulations` /
+    :func:`finish_source`.)
     """
-    old_ids = "SELECT sim_id FROM simulations WHERE source = ?"
-    for table in SIM_TABLES:
-        con.execute(f"DELETE FROM {table} WHERE sim_id IN ({old_ids})", [source]).fetchall()
-    con.execute("DELETE FROM simulations WHERE source = ?", [source]).fetchall()
-    con.execute("DELETE FROM muscles WHERE source = ?", [source]).fetchall()
-    con.execute("DELETE FROM provenance WHERE source = ?", [source]).fetchall()
-
-    offset = con.execute("SELECT coalesce(max(sim_id), 0) + 1 FROM simulations").fetchall()[0][0]
-    sims = simulations.with_columns(
-        (pl.col("sim_key").cast(pl.Int64) + offset).alias("sim_id"), pl.lit(source).alias("source")
-    ).drop("sim_key")
-    _insert(con, "simulations", sims)
-    upsert_configurations(con, simulations)
-    for table, df in (("profiles", profiles), ("muscle_activations", muscle_activations),
-                      ("reaction_profiles", reaction_profiles), ("reaction_peaks", reaction_peaks)):
-        if df is not None and df.height:
-            df = df.with_columns((pl.col("sim_key").cast(pl.Int64) + offset).alias("sim_id")).drop("sim_key")
-            _insert(con, table, df)
-    if muscles is not None and muscles.height:
-        _insert(con, "muscles", muscles.with_columns(pl.lit(source).alias("source")))
-    prov = dict(provenance or {})
-    prov.setdefault("created_at", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
-    rows = [(source, k, v if isinstance(v, str) else json.dumps(v, default=str)) for k, v in prov.items()]
-    con.executemany("INSERT INTO provenance VALUES (?, ?, ?)", rows)
-    return sims.height
+    first = begin_source(con, source)
+    n = append_simulations(con, source, first, simulations, profiles, muscle_activations,
+                           reaction_profiles=reaction_profiles, reaction_peaks=reaction_peaks)
+    finish_source(con, source, muscles, provenance)
+    return n

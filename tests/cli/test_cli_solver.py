@@ -40,6 +40,8 @@ def test_run_prints_v_simulations_columns(capsys):
     (["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--device", "mono", "--hip", "-3",
       "--knee", "40"], "--hip"),
     (["build-db", "--db", "x.duckdb", "--limits", "70:30:5"], "--limits"),
+    (["build-db", "--db", "x.duckdb", "--executor", "dask"], "--scheduler"),
+    (["build-db", "--db", "x.duckdb", "--scheduler", "tcp://127.0.0.1:1"], "--executor dask"),
     (["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--device", "mono", "--hip", "1500",
       "--knee", "40"], "exceeds the actuator optimal force"),
     (["run", "--subject", "05", "--trial", "1", "--condition", "noload", "--device", "mono", "--frames", "123"],
@@ -57,7 +59,18 @@ def test_build_db_full_grid_and_info_and_report(tmp_path, capsys):
     assert main(["build-db", "--db", str(db), "--quiet", "--json"]) == 0
     summary = _json(capsys)
     assert summary["simulations"] == 2226 and summary["status_counts"] == {"ok": 2226}
+    assert summary["executor"] == "local" and summary["work_units"] == 42
+    # `solver run` (one trial loaded, start-up apart) gives the stored row of the same design
+    assert main(["run", "--subject", "10", "--trial", "2", "--condition", "loaded", "--device", "bi",
+                 "--hip", "40", "--knee", "60", "--json"]) == 0
+    one = _json(capsys)
+    assert 0 < one["solve_time_s"] < one["startup_time_s"] and one["geometry_time_s"] > 0
     con = duckdb.connect(str(db), read_only=True)
+    row = con.execute("SELECT metabolic_w_per_kg, metabolic_reduction_pct, knee_abs_power_w_per_kg FROM v_simulations "
+                      "WHERE subject_id='10' AND trial=2 AND condition='loaded' AND device='bi' AND label='Db'"
+                      ).fetchone()
+    assert row == pytest.approx((one["metabolic_w_per_kg"], one["metabolic_reduction_pct"],
+                                 one["knee_abs_power_w_per_kg"]), rel=1e-12)
     counts = dict(((c, d), n) for c, d, n in con.execute(
         "SELECT condition, device, count(*) FROM v_simulations GROUP BY ALL").fetchall())
     assert counts == {("noload", "none"): 21, ("loaded", "none"): 21, ("noload", "mono"): 546,

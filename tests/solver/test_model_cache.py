@@ -1,0 +1,66 @@
+"""The compiled-MyoLeg cache: written once, reused, bit-identical geometry, corrupt files rebuilt.
+
+Real model (myo-sim) and one real trial's angles; the cache lives in a temporary folder
+($EXOPARETO_CACHE_DIR)."""
+
+import numpy as np
+import pytest
+
+from exopareto.datasets import bonab2021
+from exopareto.solver import model as model_mod
+
+
+@pytest.fixture()
+def cache_dir(tmp_path, monkeypatch):
+    monkeypatch.setenv("EXOPARETO_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("EXOPARETO_MODEL_CACHE", raising=False)
+    return tmp_path
+
+
+def _geometry_with(mj_model, monkeypatch, trial):
+    monkeypatch.setattr(model_mod, "load_myolegs", lambda use_cache=None: (mj_model, "given"))
+    m = model_mod.MuscleModel()
+    return m.geometry(trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s,
+                      trial.knee_angle_speed_rad_s)
+
+
+def test_cache_written_once_reused_and_bit_identical(cache_dir, monkeypatch, data_dir):
+    path = model_mod.model_cache_path()
+    assert path.parent == cache_dir / "models"
+    import mujoco
+    assert "myosim" in path.name and f"mujoco{mujoco.__version__}" in path.name
+    compiled, how = model_mod.load_myolegs()
+    assert how == "compiled" and path.is_file()
+    cached, how = model_mod.load_myolegs()
+    assert how == "cache"
+    assert (cached.nq, cached.nv, cached.nu, cached.neq) == (compiled.nq, compiled.nv, compiled.nu, compiled.neq)
+    trial = bonab2021.load_trials(data_dir, n_frames=200, keys=[("07", 2, "loaded")])[0]
+    g_compiled = _geometry_with(compiled, monkeypatch, trial)
+    g_cached = _geometry_with(cached, monkeypatch, trial)
+    for field in ("length_m", "moment_arm_m", "active_force_n", "passive_force_n", "norm_fiber_length"):
+        assert np.array_equal(getattr(g_compiled, field), getattr(g_cached, field)), field
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip", "digest"])
+def test_corrupt_cache_is_rebuilt(cache_dir, damage):
+    model_mod.load_myolegs()
+    path = model_mod.model_cache_path()
+    good = path.read_bytes()
+    if damage == "truncate":
+        path.write_bytes(good[: len(good) // 3])
+    elif damage == "flip":
+        b = bytearray(good)
+        b[len(b) // 2] ^= 0xFF
+        path.write_bytes(bytes(b))
+    else:
+        path.with_name(path.name + ".sha256").write_text("0" * 64)
+    m, how = model_mod.load_myolegs()
+    assert how == "compiled" and m.nu == 80
+    assert path.read_bytes() == good           # rewritten, and the binary model is deterministic
+    assert model_mod.load_myolegs()[1] == "cache"
+
+
+def test_cache_can_be_switched_off(cache_dir, monkeypatch):
+    monkeypatch.setenv("EXOPARETO_MODEL_CACHE", "0")
+    _, how = model_mod.load_myolegs()
+    assert how == "compiled" and not (cache_dir / "models").exists()
