@@ -41,10 +41,14 @@ def test_streamed_units_equal_one_whole_grid_write(tmp_path, data_dir):
     frames = [build.results_to_frames(simulate_trial(t, configs, OPTS), OPTS.profile_step_pct, i * len(configs))
               for i, t in enumerate(trials)]
     whole = tmp_path / "whole.duckdb"
-    sims, prof, acts = build.to_store_frames(build._concat_frames(frames))
+    merged = build._concat_frames(frames)
+    sims, prof, acts = build.to_store_frames(merged)
+    rprof, rpeaks = build.reaction_store_frames(merged)
+    assert rprof is not None and rpeaks is not None          # joint reactions are on by default
     with store.atomic_store(whole) as con:
         store.upsert_trials(con, build.trials_frame(trials))
-        store.replace_source(con, build.SOURCE, sims, prof, acts, build.muscles_frame(OPTS))
+        store.replace_source(con, build.SOURCE, sims, prof, acts, build.muscles_frame(OPTS),
+                             reaction_profiles=rprof, reaction_peaks=rpeaks)
     seen = []
     streamed = tmp_path / "streamed.duckdb"
     s = build.build_db(streamed, data_dir, extra_limits=EXTRA, options=OPTS, jobs=1, unit_configs=64, write_batch=50,
@@ -57,7 +61,8 @@ def test_streamed_units_equal_one_whole_grid_write(tmp_path, data_dir):
     ref = _rows(whole)
     assert len(ref) == 150
     assert _rows(streamed) == ref and _rows(pooled) == ref
-    for sql in ("SELECT * FROM v_profiles ORDER BY ALL", "SELECT * FROM v_muscle_activations ORDER BY ALL"):
+    for sql in ("SELECT * FROM v_profiles ORDER BY ALL", "SELECT * FROM v_muscle_activations ORDER BY ALL",
+                "SELECT * FROM reaction_profiles ORDER BY ALL", "SELECT * FROM reaction_peaks ORDER BY ALL"):
         assert _rows(streamed, sql) == _rows(whole, sql)
 
 

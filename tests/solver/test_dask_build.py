@@ -40,8 +40,8 @@ def test_dask_local_cluster_equals_local_build(tmp_path, data_dir):
     sql = "SELECT * FROM v_simulations ORDER BY ALL"
     ref = _rows(local, sql)
     assert len(ref) == 150 and _rows(dask_db, sql) == ref
-    sql = "SELECT * FROM v_muscle_activations ORDER BY ALL"
-    assert _rows(dask_db, sql) == _rows(local, sql)
+    for sql in ("SELECT * FROM v_muscle_activations ORDER BY ALL", "SELECT * FROM reaction_peaks ORDER BY ALL"):
+        assert _rows(dask_db, sql) == _rows(local, sql)
 
 
 def test_dask_needs_a_scheduler(tmp_path):
