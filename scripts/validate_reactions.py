@@ -301,6 +301,16 @@ def main() -> int:
     kn0, kn1 = summary[("noload", "knee")], summary[("loaded", "knee")]
     pf0, pf1 = summary[("noload", "patellofemoral")], summary[("loaded", "patellofemoral")]
     mono_more = all(r["diff"] > 0 for r in (kn0, kn1, pf0, pf1))
+    q = con.sql("""
+        SELECT p.condition, p.device, avg(p.knee_joint_moment_nm - p.knee_muscle_moment_nm - p.knee_reserve_nm) q,
+               avg(p.knee_muscle_moment_nm) mus
+        FROM v_profiles p JOIN trials t ON t.subject_id = p.subject_id AND t.trial = p.trial AND t.condition = p.condition
+        WHERE p.source = 'exopareto' AND p.device IN ('mono', 'bi') AND p.label NOT IN ('ideal')
+          AND p.gait_pct < 30.0 * t.toe_off_pct / 62.0
+        GROUP BY ALL""").pl()
+    qd = {(r["condition"], r["device"]): r for r in q.iter_rows(named=True)}
+    assist = "; ".join(f"{c}: device {qd[(c, 'mono')]['q']:.1f} (mono) vs {qd[(c, 'bi')]['q']:.1f} N·m (bi), "
+                       f"muscles {qd[(c, 'mono')]['mus']:.1f} vs {qd[(c, 'bi')]['mus']:.1f} N·m" for c in ("noload", "loaded"))
     late = [summary_phase for summary_phase in late_phase_rows(con_rows=lines)]
     L += ["", f"**Verdict.** {'Yes' if mono_more else 'Not uniformly'} — with torque limits, the mono-articular "
           f"device {'reduces' if mono_more else 'does not always reduce'} the knee and patellofemoral peak forces "
@@ -315,7 +325,8 @@ def main() -> int:
           "same limits the bi device delivers less knee-extension assistance there: hip and knee both need "
           "extension moments, and its hip actuator must also cancel the bi knee actuator's hip moment "
           "(τ_bi,hip = Q_hip + Q_knee, section \"Mono vs bi\" above), so it saturates and the vasti stay more "
-          "active. Stance rows where bi reduces the knee or patellofemoral peak by ≥ 1 point more: "
+          "active — mean knee generalized moment over loading response + mid-stance, 25 limits × 21 trials "
+          f"(negative = extension): {assist}. Stance rows where bi reduces the knee or patellofemoral peak by ≥ 1 point more: "
           + (", ".join(late) or "none") + " — terminal stance and pre-swing, where the peaks are small (the "
           "unassisted BW in the ideal tables). This agrees with the reference "
           "study's conclusion that mono-articular devices reduce the peak reaction forces better (ideal devices "
