@@ -44,6 +44,7 @@ def main() -> int:
     ap.add_argument("--limits", nargs="+", default=list(DEFAULT_LIMITS),
                     help="one `--limits` value per grid size ('' = the default grid; 'none' = no run)")
     ap.add_argument("--jobs", type=int, help="local worker processes (grid.py's default: min(cores, 2))")
+    ap.add_argument("--no-reactions", action="store_true", help="passed to grid.py (builds without joint reactions)")
     ap.add_argument("--json", action="store_true", help="print every run's figures and the fit as JSON at the end")
     ap.add_argument("--add-json", nargs="+", type=Path, default=[], metavar="FILE",
                     help="also fit earlier `benchmarks/grid.py --json` runs (the last line of each FILE), "
@@ -61,6 +62,8 @@ def main() -> int:
         cmd = [sys.executable, str(GRID), "--json"] + (["--limits", lim] if lim else [])
         if args.jobs:
             cmd += ["--jobs", str(args.jobs)]
+        if args.no_reactions:
+            cmd += ["--no-reactions"]
         print(f"$ {' '.join(cmd[1:])}", flush=True)
         out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
         lines = out.strip().splitlines()
