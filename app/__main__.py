@@ -19,9 +19,11 @@ EPILOG = """\
 --set names: any setting of the calculator's parameter table (docs/calculator.md,
 "Settings"), in the unit of its name (e.g.
 regen_efficiency=0.5 is η = 50 %, motor_mass_kg=0.4, transmission_ratio_hip=auto,
-placement=mono_thigh, condition=loaded), and view options source=NAME, design_a=bi:Cc,
-design_b=mono:Cc, quantity=torque|power|muscle, joint=hip|knee, pareto=penalised|raw,
-sort=COLUMN[:desc] (see docs/app.md).
+placement=mono_thigh, condition=loaded), and view options source=NAME, design_a=mono:Cb,
+design_b=bi:Ec (the defaults: the reference study's case study), quantity=torque|power|muscle,
+joint=hip|knee, pareto=penalised|net|raw, sort=COLUMN[:desc] (see docs/app.md). A design that
+is not in the grid, or an unknown setting or key, is an error. --preset study|consistent picks
+the defaults of the calculator's settings (docs/calculator.md#presets).
 """
 
 DEFAULT_SNAPSHOT_SIZE = (180, 52)
@@ -51,6 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="render the screen headless with these settings, write an SVG, exit")
     p.add_argument("--size", type=_size, default=DEFAULT_SNAPSHOT_SIZE, metavar="WxH",
                    help="terminal size of --snapshot (default 180x52)")
+    p.add_argument("--preset", choices=("study", "consistent"), default="study",
+                   help="defaults of the settings: the reference study's post-processing (study, default) "
+                        "or our physically consistent choices (consistent); --set overrides either")
     p.add_argument("--keys", default="", metavar="K1,K2",
                    help="with --snapshot: keys to press first, comma-separated Textual key names "
                         "(e.g. 'question_mark' for the help screen, 't,j' for knee power)")
@@ -72,19 +77,21 @@ async def snapshot(app, out: Path, size: tuple[int, int], keys: tuple[str, ...] 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        from exopareto.app.overrides import apply_overrides, parse_set
+        from exopareto.app.overrides import apply_overrides, check_keys, parse_set
+        from exopareto.app.session import check_designs
         from exopareto.calculator.settings import Settings
 
         overrides = parse_set(args.sets)
-        apply_overrides(Settings(), overrides)  # refuse a bad --set before opening anything
+        apply_overrides(Settings.from_preset(args.preset), overrides)  # refuse a bad --set first
+        keys = check_keys(k.strip() for k in args.keys.split(",") if k.strip())
+        check_designs(args.db, overrides, args.preset)   # a --set design must be in the grid
     except ValueError as exc:
         print(f"exopareto: error: {exc}", file=sys.stderr)
         return 2
     from exopareto.app.app import ExoParetoApp
 
-    app = ExoParetoApp(db_path=args.db, overrides=overrides, export_dir=args.export_dir)
+    app = ExoParetoApp(db_path=args.db, overrides=overrides, export_dir=args.export_dir, preset=args.preset)
     if args.snapshot is not None:
-        keys = tuple(k.strip() for k in args.keys.split(",") if k.strip())
         asyncio.run(snapshot(app, args.snapshot, args.size, keys))
         where = "store problem: " + app.problem.title if app.problem else "main screen"
         print(f"wrote {args.snapshot} ({where})")

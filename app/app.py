@@ -27,13 +27,13 @@ from exopareto.app.export import export_table
 from exopareto.app.messages import DesignChosen, InputRefused, SettingEdited, SourceChosen
 from exopareto.app.overrides import ViewOptions
 from exopareto.app.profile_view import profile_title, profile_view
-from exopareto.app.session import (Timing, default_designs, difference_text, load_source, open_session,
-                                   status_text)
+from exopareto.app.session import (REDUCTION_LEGEND, Timing, default_designs, difference_text, load_source,
+                                   open_session, ratio_warning, status_text)
 from exopareto.app.store_check import StoreProblem, check_store, unreadable
 from exopareto.app.widgets.config_table import ConfigTable
 from exopareto.app.widgets.help_screen import HelpScreen
 from exopareto.app.widgets.inputs_panel import SELECT_FIELDS, InputsPanel
-from exopareto.app.widgets.pareto_plot import ParetoPlot
+from exopareto.app.widgets.pareto_plot import ParetoPlot, next_view
 from exopareto.app.widgets.profile_panel import ProfilePanel
 from exopareto.app.widgets.store_error_screen import StoreErrorScreen
 from exopareto.calculator.chain import run_model
@@ -63,6 +63,7 @@ class MainScreen(Screen):
             yield InputsPanel(self.settings, self.sources, self.grid.source, id="inputs")
             with Vertical(id="right"):
                 yield ConfigTable(id="table")
+                yield Static(REDUCTION_LEGEND, id="legend")
                 with Horizontal(id="plots"):
                     yield ParetoPlot(id="pareto")
                     yield ProfilePanel(id="profile-box")
@@ -107,6 +108,8 @@ class MainScreen(Screen):
         self.timing.record(t0, t1, t2, time.perf_counter())
         self.difference = difference_text(self.result, self.view.design_a, self.view.design_b)
         self._update_status()
+        flag = ratio_warning(self.results)
+        self.query_one("#legend", Static).update(REDUCTION_LEGEND if flag is None else f"⚠ {flag} · {REDUCTION_LEGEND}")
 
     def _draw_pareto(self) -> None:
         if self.results is not None:
@@ -223,7 +226,7 @@ class MainScreen(Screen):
         self.refresh_profiles()
 
     def action_toggle_pareto(self) -> None:
-        self.view.pareto = "raw" if self.view.pareto == "penalised" else "penalised"
+        self.view.pareto = next_view(self.view.pareto)
         self._draw_pareto()
 
     def action_toggle_condition(self) -> None:
@@ -253,10 +256,11 @@ class ExoParetoApp(App):
     BINDINGS = APP_BINDINGS
 
     def __init__(self, db_path: Path | str | None = None, overrides: dict[str, str] | None = None,
-                 export_dir: Path | str | None = None) -> None:
+                 export_dir: Path | str | None = None, preset: str = "study") -> None:
         super().__init__()
         self.db_path = Path(db_path) if db_path is not None else default_db_path()
         self.overrides = dict(overrides or {})
+        self.preset = preset
         self.export_dir = Path(export_dir) if export_dir is not None else Path.cwd()
         self.problem: StoreProblem | None = None
         self.main: MainScreen | None = None
@@ -271,7 +275,7 @@ class ExoParetoApp(App):
         if self.problem is not None:
             return StoreErrorScreen(self.problem)
         try:
-            s = open_session(self.db_path, self.overrides)
+            s = open_session(self.db_path, self.overrides, self.preset)
         except Exception as exc:  # noqa: BLE001 - never a traceback for a store problem
             self.problem = unreadable(self.db_path, exc)
             return StoreErrorScreen(self.problem)

@@ -27,7 +27,7 @@ REACTION_JOINTS = ("hip", "knee", "patellofemoral")
 def joints_for(quantity: str) -> tuple[str, ...]:
     """Joints key ``j`` cycles through for a profile quantity."""
     return REACTION_JOINTS if quantity == "reaction" else JOINTS
-PARETO_AXES = ("penalised", "raw")
+PARETO_AXES = ("penalised", "net", "raw")
 
 
 @dataclass
@@ -39,7 +39,7 @@ class ViewOptions:
     design_b: tuple[str, str] | None = None
     quantity: str = "torque"     # one of QUANTITY_ORDER
     joint: str = "hip"           # 'hip' | 'knee'
-    pareto: str = "penalised"    # 'penalised' | 'raw' (Pareto plot axes, key p)
+    pareto: str = "penalised"    # 'penalised' (the study's) | 'net' | 'raw' (Pareto plot axes, key p)
     sort: str | None = None      # table column key, optionally ':desc'
 
     def next_quantity(self) -> str:
@@ -81,7 +81,7 @@ def _view_value(name: str, text: str) -> object:
     if name == "joint" and text not in REACTION_JOINTS:
         raise ValueError(f"joint: {text!r} is not 'hip', 'knee' or 'patellofemoral' (with quantity=reaction)")
     if name == "pareto" and text not in PARETO_AXES:
-        raise ValueError(f"pareto: {text!r} is not 'penalised' or 'raw'")
+        raise ValueError(f"pareto: {text!r} is not one of {', '.join(PARETO_AXES)}")
     if name == "sort" and text.partition(":")[0] not in SORT_KEYS:
         raise ValueError(f"sort: {text!r}: column must be one of {', '.join(SORT_KEYS)} "
                          "(optionally followed by ':desc')")
@@ -107,3 +107,34 @@ def apply_overrides(settings, overrides: Mapping[str, str]):
         raise ValueError(f"--set joint={view.joint}: only with quantity=reaction "
                          f"(quantity {view.quantity} has joints {', '.join(joints_for(view.quantity))})")
     return settings.replace(**changes), view
+
+
+_MODIFIERS = ("ctrl", "shift", "alt", "meta", "super", "hyper")
+
+
+def _known_key_names() -> frozenset[str]:
+    import string
+
+    from textual.keys import Keys, _character_to_key
+
+    names = {k.value for k in Keys}
+    for ch in string.printable:
+        if ch not in "\t\n\r\x0b\x0c":
+            names.add(ch)
+            names.add(_character_to_key(ch))
+    return frozenset(names)
+
+
+def check_keys(keys) -> tuple[str, ...]:
+    """The ``--keys`` of ``--snapshot``, each a Textual key name (``question_mark``, ``t``,
+    ``ctrl+p``, ``down``…); ``ValueError`` naming the first unknown one (it would be ignored
+    silently by the test pilot)."""
+    known = _known_key_names()
+    out = []
+    for key in keys:
+        *mods, base = key.split("+")
+        if base not in known or any(m not in _MODIFIERS for m in mods):
+            raise ValueError(f"--keys: {key!r} is not a Textual key name (e.g. question_mark, t, "
+                             "ctrl+p, down, escape)")
+        out.append(key)
+    return tuple(out)

@@ -62,9 +62,16 @@ class Timing:
         self.history.append(self.total_ms)
 
 
-def open_session(db_path: Path | str, overrides: Mapping[str, str] | None = None) -> Session:
-    """Load the store's grid for the app; ``ValueError`` naming the bad ``--set`` or source."""
-    settings, view = apply_overrides(Settings(), dict(overrides or {}))
+#: Designs A and B when ``--set`` gives none: the reference study's case study (mono H50K60 vs
+#: bi H30K50, Bonab et al. 2021).
+STUDY_DESIGNS = (("mono", "Cb"), ("bi", "Ec"))
+
+
+def open_session(db_path: Path | str, overrides: Mapping[str, str] | None = None,
+                 preset: str = "study") -> Session:
+    """Load the store's grid for the app; ``ValueError`` naming the bad ``--set``, source or
+    design (a ``design_a``/``design_b`` that is not in the grid)."""
+    settings, view = apply_overrides(Settings.from_preset(preset), dict(overrides or {}))
     sources = list_sources(db_path)
     source = view.source or (PREFERRED_SOURCE if PREFERRED_SOURCE in sources else sources[0])
     if source not in sources:
@@ -74,8 +81,32 @@ def open_session(db_path: Path | str, overrides: Mapping[str, str] | None = None
         raise ValueError(f"source {source!r} has no assisted simulations")
     if settings.condition not in grid.conditions:
         settings = dataclasses.replace(settings, condition=next(iter(grid.conditions)))
+    cg = grid.condition(settings.condition)
+    for slot in ("design_a", "design_b"):
+        d = getattr(view, slot)
+        if d is not None and not ((cg.devices == d[0]) & (cg.labels == d[1])).any():
+            labels = " ".join(sorted({str(x) for x in cg.labels}))
+            raise ValueError(f"{slot}: {d[0]}:{d[1]} is not in the {settings.condition} grid of source "
+                             f"{source!r} (labels: {labels})")
     run_model(grid, settings)  # fail here (→ message screen), not inside the mounted screen
     return Session(Path(db_path), sources, grid, settings, view)
+
+
+def check_designs(db_path: Path | str | None, overrides: Mapping[str, str], preset: str = "study") -> None:
+    """``ValueError`` if ``--set design_a/design_b`` names a design that is not in the grid the
+    app would show. Nothing to check without such a ``--set``; a store problem is left to the
+    app's message screen."""
+    if not {"design_a", "design_b"} & set(overrides):
+        return
+    from exopareto.store import StoreError, default_db_path
+
+    try:
+        open_session(db_path if db_path is not None else default_db_path(), overrides, preset)
+    except ValueError as exc:
+        if str(exc).startswith(("design_a", "design_b")):
+            raise
+    except (StoreError, OSError, Exception):  # noqa: BLE001 - the app shows store problems
+        return
 
 
 def load_source(db_path: Path | str, source: str, condition: str) -> Grid:
@@ -92,8 +123,11 @@ def _has(frame: pl.DataFrame, design: tuple[str, str]) -> bool:
 def default_designs(frame: pl.DataFrame, view: ViewOptions, condition: str, source: str) -> list[str]:
     """Fill ``view.design_a``/``design_b`` where unset or absent from ``frame``; return warnings.
 
-    A = the bi-articular front design with the largest penalised reduction (else the mono front's
-    best); B = the mono-articular design with the same limits (else the mono front's best).
+    A = mono:Cb and B = bi:Ec, the reference study's case study (:data:`STUDY_DESIGNS`), where the
+    grid has them; otherwise A = the bi-articular front design with the largest penalised
+    reduction (else the mono front's best) and B = the mono-articular design with the same
+    limits (else the mono front's best). A ``--set`` design absent from the grid is refused
+    earlier (:func:`open_session`); here it can only follow a change of source or condition.
     """
     warnings = []
     for slot in ("design_a", "design_b"):  # a --set design that is not in the grid
@@ -104,10 +138,14 @@ def default_designs(frame: pl.DataFrame, view: ViewOptions, condition: str, sour
             setattr(view, slot, None)
     if view.design_a and view.design_b:
         return warnings
+    a, b = STUDY_DESIGNS
+    if view.design_a is None and view.design_b is None and _has(frame, a) and _has(frame, b):
+        view.design_a, view.design_b = a, b
+        return warnings
 
     def best(device: str) -> tuple[str, str] | None:
         sub = frame.filter((pl.col("device") == device) & pl.col("front").fill_null(False))
-        sub = sub.sort("reduction_penalised_pct_mean", descending=True, nulls_last=True)
+        sub = sub.sort("reduction_unpowered_pct_mean", descending=True, nulls_last=True)
         return (device, sub["label"][0]) if sub.height else None
     if view.design_a is None:
         view.design_a = best("bi") or best("mono")
@@ -115,6 +153,24 @@ def default_designs(frame: pl.DataFrame, view: ViewOptions, condition: str, sour
         same = ("mono", view.design_a[1])
         view.design_b = same if view.design_a[0] == "bi" and _has(frame, same) else best("mono")
     return warnings
+
+
+#: The one-line legend under the table: which baseline each reduction uses.
+REDUCTION_LEGEND = ("baseline of each reduction — R unp: device worn unpowered (study) · R net: no device, "
+                    "penalty ΔMC subtracted · Red: no device, no penalty")
+
+
+def ratio_warning(frame: pl.DataFrame) -> str | None:
+    """'N < 1 …' naming the configurations whose motor peak torque exceeds an actuator limit
+    (transmission ratio below 1), or None."""
+    if "ratio_below_one" not in frame.columns:
+        return None
+    bad = frame.filter(pl.col("ratio_below_one").fill_null(False))
+    if bad.height == 0:
+        return None
+    names = [f"{d}:{lab}" for d, lab in zip(bad["device"], bad["label"])]
+    more = f" (+{len(names) - 6} more)" if len(names) > 6 else ""
+    return f"N < 1 (motor peak torque above the actuator limit): {', '.join(names[:6])}{more}"
 
 
 def difference_text(result: DesignResult | None, a: tuple[str, str] | None,
@@ -125,7 +181,7 @@ def difference_text(result: DesignResult | None, a: tuple[str, str] | None,
     if result is None or a is None or b is None or a == b:
         return None
     parts, n = [], 0
-    for quantity, name in (("reduction_pct", "red."), ("reduction_penalised_pct", "red.+pen")):
+    for quantity, name in (("reduction_pct", "red."), ("reduction_unpowered_pct", "red. vs unpowered")):
         try:
             d = design_difference(result, a, b, quantity)
         except ValueError:  # a design missing from this condition: say nothing

@@ -19,6 +19,13 @@ def _num(decimals: int) -> Callable[[object], str]:
     return fmt
 
 
+def _ratio(v: object) -> str:
+    """Transmission ratio N; flagged when below 1 (motor peak torque above the actuator limit)."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "–"
+    return f"{float(v):.1f}" + ("<1!" if float(v) < 1.0 else "")
+
+
 def _limit(v: object) -> str:
     """Torque limit in N·m; NULL in the store means unlimited."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
@@ -44,15 +51,19 @@ COLUMNS: tuple[Column, ...] = (
     Column("hip_limit", "Hip N·m", "hip_limit_nm", _limit),
     Column("knee_limit", "Knee N·m", "knee_limit_nm", _limit),
     Column("reduction", "Red %", "reduction_pct_mean", _num(1), sd="reduction_pct_sd"),
-    Column("reduction_pen", "Red+pen %", "reduction_penalised_pct_mean", _num(1),
+    Column("reduction_pen", "R unp %", "reduction_unpowered_pct_mean", _num(1),
+           sd="reduction_unpowered_pct_sd"),
+    Column("reduction_net", "R net %", "reduction_penalised_pct_mean", _num(1),
            sd="reduction_penalised_pct_sd"),
+    Column("eff_loss", "Loss %", "efficiency_loss_pct_mean", _num(1)),
     Column("power", "P W/kg", "power_w_per_kg_mean", _num(2), sd="power_w_per_kg_sd"),
     Column("power_regen", "P regen W/kg", "power_regen_w_per_kg_mean", _num(2),
            sd="power_regen_w_per_kg_sd"),
+    Column("regen_imp", "Regen %", "regen_improvement_pct_mean", _num(1)),
     Column("maf", "MAF", "maf_w_per_kg", _num(2)),
     Column("maf_regen", "MAF regen", "maf_regen_w_per_kg", _num(2)),
-    Column("n_hip", "N hip", "transmission_hip", _num(1)),
-    Column("n_knee", "N knee", "transmission_knee", _num(1)),
+    Column("n_hip", "N hip", "transmission_hip", _ratio),
+    Column("n_knee", "N knee", "transmission_knee", _ratio),
 )
 COLUMN_BY_KEY = {c.key: c for c in COLUMNS}
 #: evaluate() columns the table reads.

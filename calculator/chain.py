@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
-from . import browning, maf, pareto, power
+from . import browning, maf, pareto, power, study
 from .grid import DEVICE_ORDER, ConditionGrid, Grid
 from .results import DesignResult, DesignSummary, TrialResults, summary_values
 
@@ -123,16 +123,17 @@ class DesignChain:
          self.c_thigh, self.c_shank) = device_masses(self.cg, self.settings)
 
     def inertia_model(self) -> None:
-        """I_thigh = 2·(I_m·N_hip² + m_thigh,side·c_thigh²), I_shank likewise with N_knee and
-        c_shank [kg·m², both sides, about the hip]."""
-        i_m = self.settings.rotor_inertia_kg_m2
-        seg = browning.segment_inertia_about_hip_kg_m2
-        self.i_thigh = 2.0 * seg(i_m, self.n_hip, self.m_thigh[:, None] / 2.0, self.c_thigh[:, None])
-        self.i_shank = 2.0 * seg(i_m, self.n_knee, self.m_shank[:, None] / 2.0, self.c_shank[:, None])
+        """I_thigh = r·I_m·N_hip² + m_thigh·c_thigh², I_shank = r·I_m·N_knee² + m_shank·c_shank²
+        [kg·m², about the hip; m both sides], r = ``rotors_per_joint`` (the study: 1; one motor
+        per leg: 2)."""
+        r_im = self.settings.rotors_per_joint * self.settings.rotor_inertia_kg_m2
+        self.i_thigh = r_im * self.n_hip ** 2 + self.m_thigh[:, None] * self.c_thigh[:, None] ** 2
+        self.i_shank = r_im * self.n_knee ** 2 + self.m_shank[:, None] * self.c_shank[:, None] ** 2
 
     def penalty_model(self) -> None:
-        """Browning ΔMC per segment and in total [W/kg]; penalised reduction
-        100·(MR_u − (MR + ΣΔMC))/MR_u [%]."""
+        """Browning ΔMC per segment and in total [W/kg]; the net reduction vs no device
+        100·(MR_u − (MR + ΣΔMC))/MR_u, the study's reduction vs the device worn unpowered
+        100·(MR_u − MR)/(MR_u + ΣΔMC) and the efficiency loss 100·ΣΔMC/(MR_u + ΣΔMC) [%]."""
         s, cg = self.settings, self.cg
         mcu = cg.unassisted_w_per_kg[None, :]
         leg, variant = s.unloaded_leg_inertia_kg_m2, s.browning_variant
@@ -143,19 +144,35 @@ class DesignChain:
         self.penalty = self.pen_waist + self.pen_thigh + self.pen_shank
         with np.errstate(invalid="ignore", divide="ignore"):
             self.red_pen = 100.0 * (mcu - (cg.q["metabolic_w_per_kg"] + self.penalty)) / mcu
+        self.red_unpowered = study.penalised_reduction_pct(mcu, cg.q["metabolic_w_per_kg"], self.penalty)
+        self.eff_loss = study.efficiency_loss_from_penalty_pct(mcu, self.penalty)
 
     def power_model(self) -> None:
         """Power consumption with regeneration, hip + knee of mean|P| − η·p⁻ [W/kg]."""
         cg, eta = self.cg, self.settings.regen_efficiency
         self.power_regen = (power.power_with_regeneration_w_per_kg(cg.hip_abs, cg.q["hip_neg_power_w_per_kg"], eta)
                             + power.power_with_regeneration_w_per_kg(cg.knee_abs, cg.q["knee_neg_power_w_per_kg"], eta))
+        self.regen_improvement = study.regeneration_improvement_pct(cg.power, cg.neg, eta)
 
     def maf_model(self) -> None:
-        """Carrying cost Σβm/M + ΣγI/M and MAF at η = 0 and at the settings' η [W/kg]."""
-        cg, eta = self.cg, self.settings.regen_efficiency
+        """Carrying cost Σβm/M + ΣγI/M and MAF at η = 0 and at the settings' η [W/kg].
+
+        The β term counts ``maf_mass_multiplier`` × the per-side masses (the study's code: 4,
+        both sides once: 2); β_waist is ``maf_beta_waist_w_per_kg``; the mono thigh inertia uses
+        ``maf_mono_thigh_com_m`` when set (the study's code: 0.20 m)."""
+        s, cg, eta = self.settings, self.cg, self.settings.regen_efficiency
+        k = s.maf_mass_multiplier / 2.0          # masses here are both sides already
+        i_thigh = self.i_thigh
+        if s.maf_mono_thigh_com_m is not None:
+            mono = (cg.devices == "mono")[:, None]
+            r_im = s.rotors_per_joint * s.rotor_inertia_kg_m2
+            alt = r_im * self.n_hip ** 2 + self.m_thigh[:, None] * s.maf_mono_thigh_com_m ** 2
+            i_thigh = np.where(mono, alt, self.i_thigh)
+        beta = dict(maf.BETA_W_PER_KG, waist=s.maf_beta_waist_w_per_kg)
         self.carry = maf.carrying_cost_w_per_kg(
-            {"waist": self.m_waist[:, None], "thigh": self.m_thigh[:, None], "shank": self.m_shank[:, None]},
-            {"thigh": self.i_thigh, "shank": self.i_shank}, cg.body_mass_kg[None, :])
+            {"waist": k * self.m_waist[:, None], "thigh": k * self.m_thigh[:, None],
+             "shank": k * self.m_shank[:, None]},
+            {"thigh": i_thigh, "shank": self.i_shank}, cg.body_mass_kg[None, :], beta_w_per_kg=beta)
         self.maf0 = maf.maf_w_per_kg(cg.pos, cg.neg, self.carry, eta=0.0)
         self.maf_eta = maf.maf_w_per_kg(cg.pos, cg.neg, self.carry, eta=eta)
 
@@ -170,24 +187,30 @@ class DesignChain:
             penalty_waist_w_per_kg=masked(self.pen_waist), penalty_thigh_w_per_kg=masked(self.pen_thigh),
             penalty_shank_w_per_kg=masked(self.pen_shank), penalty_w_per_kg=masked(self.penalty),
             reduction_penalised_pct=masked(self.red_pen), power_regen_w_per_kg=masked(self.power_regen),
+            reduction_unpowered_pct=masked(self.red_unpowered), efficiency_loss_pct=masked(self.eff_loss),
+            regen_improvement_pct=masked(self.regen_improvement),
             carrying_cost_w_per_kg=self.carry, maf_w_per_kg=masked(self.maf0),
             maf_regen_w_per_kg=masked(self.maf_eta))
-        self.summary_values = summary_values(self.cg, self.trials)
+        self.summary_values = summary_values(self.cg, self.trials, self.settings)
 
     def dominance_model(self) -> None:
-        """Fronts (:func:`exopareto.calculator.pareto.front_membership`): ``front`` penalised
-        reduction vs power with regeneration per device, ``front_raw`` reduction vs power per
-        device, ``front_all``/``front_all_raw`` the same across devices; ideal devices excluded."""
+        """Fronts (:func:`exopareto.calculator.pareto.front_membership`): ``front`` the study's
+        penalised reduction (vs the device worn unpowered) vs power with regeneration per device,
+        ``front_net`` the net reduction (vs no device) vs power with regeneration, ``front_raw``
+        reduction vs power per device, ``front_all``/``front_all_raw`` the penalised and raw
+        fronts across devices; ideal devices excluded."""
         v, cg = self.summary_values, self.cg
         eligible = ~cg.is_ideal
         groups = cg.devices.astype(str)
         allg = np.zeros(cg.n_configs, int)
-        pen, regen = v["reduction_penalised_pct_mean"], v["power_regen_w_per_kg_mean"]
+        unp, net = v["reduction_unpowered_pct_mean"], v["reduction_penalised_pct_mean"]
+        regen = v["power_regen_w_per_kg_mean"]
         red, pw = v["reduction_pct_mean"], v["power_w_per_kg_mean"]
         summary = DesignSummary(
-            **v, front=pareto.front_membership(pen, regen, groups, eligible),
+            **v, front=pareto.front_membership(unp, regen, groups, eligible),
+            front_net=pareto.front_membership(net, regen, groups, eligible),
             front_raw=pareto.front_membership(red, pw, groups, eligible),
-            front_all=pareto.front_membership(pen, regen, allg, eligible),
+            front_all=pareto.front_membership(unp, regen, allg, eligible),
             front_all_raw=pareto.front_membership(red, pw, allg, eligible))
         self.results = DesignResult(settings=self.settings, grid=cg, trials=self.trials, summary=summary)
 

@@ -185,10 +185,10 @@ _REF = "Bonab et al. 2021 (reference study code)"
 PLACEMENT_ROWS: dict[str, tuple[tuple[float, float, float, float, float], str, str]] = {
     "bi": ((4.5, 1.0, 0.23, 0.9, 0.18), "Bi-articular", _REF + ", placement table"),
     "mono_knee": ((3.0, 2.5, 0.30, 0.9, 0.18), "Mono, unit at knee", _REF + ", placement table"),
-    "mono_thigh": ((3.0, 2.5, 0.15, 0.9, 0.18), "Mono, unit on thigh",
-                   "ours: the knee unit moved to the thigh (docs/calculator.md#placement)"),
-    "mono_shank": ((3.0, 1.0, 0.23, 2.4, 0.10), "Mono, unit on shank",
-                   "ours: the knee unit moved to the upper shank (docs/calculator.md#placement)"),
+    "mono_thigh": ((3.0, 2.5, 0.20, 0.9, 0.18), "Mono, unit on thigh",
+                   _REF + ", knee unit on the thigh near the hip (actuator near waist)"),
+    "mono_shank": ((3.0, 1.0, 0.23, 2.4, 0.13), "Mono, unit on shank",
+                   _REF + ", knee unit on the upper shank"),
 }
 #: Per-row fields: (suffix, unit, app label, help).
 PLACEMENT_FIELDS = (
@@ -233,17 +233,48 @@ _MAIN: tuple[Parameter, ...] = (
     Parameter("regen_efficiency", 0.0, maximum=0.65, label="Regeneration η %", cli_flag="--eta",
               help="regeneration efficiency η, a fraction (the app shows %): power consumption = mean|P| − η·p⁻", display_scale=100.0,
               source="0 = no regeneration; upper bound: the largest η of the reference study"),
-    Parameter("thigh_length_m", 0.40, "m", label="Thigh (leg) length m",
+    Parameter("thigh_length_m", 0.52, "m", label="Thigh (leg) length m",
               help="thigh length l_thigh (shank CoM from the hip = CoM below knee + l_thigh)",
               cli_flag="--thigh-length",
-              source="generic OpenSim femur, hip centre to knee; ≈ 0.245·H (Winter 2009) for H ≈ 1.63 m"),
+              source=_REF + " (thigh_length = 0.52); preset consistent: 0.40, the generic OpenSim femur, "
+                     "≈ 0.245·H (Winter 2009) for H ≈ 1.63 m"),
     Parameter("unloaded_leg_inertia_kg_m2", 2.52, "kg·m²", exclusive_minimum=True,
               label="Unloaded leg inertia kg·m²", help="unloaded leg inertia I_leg (Browning I_ratio)",
               source="I_leg of Browning et al. 2007 as used by " + _REF),
-    Parameter("browning_variant", "anchored", kind="choice", minimum=None, choices=("anchored", "verbatim"),
+    Parameter("browning_variant", "verbatim", kind="choice", minimum=None, choices=("anchored", "verbatim"),
               choice_labels=("anchored", "verbatim"), label="Browning inertia model",
               help="Browning inertia term: anchored (0 at no inertia) | verbatim (the published fit)",
-              cli_flag="--browning", source="ours (docs/calculator.md#formulas, Browning penalty)"),
+              cli_flag="--browning",
+              source=_REF + " (verbatim); preset consistent: anchored (docs/calculator.md#formulas)"),
+)
+
+#: The reference study's post-processing choices (docs/calculator.md#presets): one row per
+#: quirk of its analysis code; the defaults are the study's, preset ``consistent`` corrects them.
+_STUDY: tuple[Parameter, ...] = (
+    Parameter("rotors_per_joint", 1.0, label="Rotor inertias per joint",
+              help="reflected rotor inertias I_m·N² counted per joint in the segment inertia",
+              group="study", source=_REF + " (one per joint); consistent: 2, one motor per leg"),
+    Parameter("maf_mass_multiplier", 4.0, label="MAF mass factor",
+              help="factor on the per-side masses in the MAF's β term",
+              group="study", source=_REF + " (doubled twice: 4); consistent: 2, both sides once"),
+    Parameter("maf_mono_thigh_com_m", 0.20, "m", kind="auto_float", label="MAF mono thigh CoM m",
+              help="mono thigh CoM below the hip used in the MAF's inertia (auto = the placement's)",
+              group="study", source=_REF + " (0.20 in the MAF, 0.30 in the penalty); consistent: auto"),
+    Parameter("maf_beta_waist_w_per_kg", 3.2, "W/kg", label="MAF β waist W/kg",
+              help="MAF metabolic cost per kg carried at the waist (β_waist)",
+              group="study", source=_REF + " (3.2 in the code); consistent: 3.3, Mooney et al. 2014"),
+    Parameter("outlier_filter", "tukey", kind="choice", minimum=None, choices=("tukey", "none"),
+              choice_labels=("Tukey 1.5·IQR", "none"), label="Outliers",
+              help="configuration means after dropping Tukey outliers of the trials (tukey) or of all trials (none)",
+              group="study", source=_REF + " (pareto_avg_std_energy); consistent: none"),
+    Parameter("sd_denominator", "n", kind="choice", minimum=None, choices=("n", "n-1"),
+              choice_labels=("n", "n − 1"), label="SD denominator",
+              help="SD over trials with denominator n (numpy nanstd) or n − 1 (sample SD)",
+              group="study", source=_REF + " (n); consistent: n − 1"),
+    Parameter("front_lists", "hand", kind="choice", minimum=None, choices=("hand", "computed"),
+              choice_labels=("the study's typed lists", "computed"), label="Front lists (report)",
+              help="front memberships of the study's figures: its hand-typed lists or computed by dominance",
+              group="study", source=_REF + " (typed by hand); consistent: computed"),
 )
 
 
@@ -257,11 +288,20 @@ def _placement_parameters() -> tuple[Parameter, ...]:
 
 
 #: name → :class:`Parameter`, in ``Settings`` field order.
-PARAMETERS: dict[str, Parameter] = {p.name: p for p in _MAIN + _placement_parameters()}
+PARAMETERS: dict[str, Parameter] = {p.name: p for p in _MAIN + _STUDY + _placement_parameters()}
 
-#: Named sets of defaults that differ from the table's (name → {field: value}). ``default`` is
-#: the table itself. A preset is applied with ``Settings.from_preset(name)``.
-PRESETS: dict[str, Mapping[str, object]] = {"default": {}}
+#: Named sets of defaults that differ from the table's (name → {field: value}). The table's own
+#: defaults are the reference study's choices: preset ``study`` (= ``default``). ``consistent``
+#: replaces each quirk of the study's code by its physically consistent alternative
+#: (docs/calculator.md#presets). A preset is applied with ``Settings.from_preset(name)``.
+PRESETS: dict[str, Mapping[str, object]] = {
+    "default": {},
+    "study": {},
+    "consistent": {"rotors_per_joint": 2.0, "thigh_length_m": 0.40, "browning_variant": "anchored",
+                   "maf_mass_multiplier": 2.0, "maf_mono_thigh_com_m": None, "maf_beta_waist_w_per_kg": 3.3,
+                   "outlier_filter": "none", "sd_denominator": "n-1", "front_lists": "computed"},
+}
+PRESET_NAMES = ("study", "consistent")
 
 
 def preset_defaults(preset: str = "default") -> dict[str, object]:

@@ -4,10 +4,14 @@ For each condition: (1) ideal devices — hip, knee and total average absolute p
 positive power and metabolic reduction, mean ± SD over trials; (2) the torque-limited
 configurations on each device's Pareto front (raw reduction vs raw power, no penalty, no
 regeneration); (3) the range over torque-limited configurations of the power improvement from
-regeneration at η_max (100·(P − P_η)/P, %); (4) the range of the performance degradation from mass
+regeneration at η_max (per trial 100·(P − P_η)/P = 100·η·p⁻/mean|P|, then the configuration mean, %); (4) the range of the performance degradation from mass
 and inertia (reduction − penalised reduction, percentage points); (5) the non-dominated designs
 after penalties and regeneration (η_max), per device and across devices; (6) the MAF of the named
-designs without and with regeneration.
+designs without and with regeneration; (7) the named designs with both penalised reductions (the
+study's, vs the device worn unpowered, and the net one, vs no device), efficiency loss, power
+with regeneration and its improvement; (8) the reference study's own post-processing
+(:mod:`exopareto.calculator.study`, the figures of ``solver reproduce``) over the fronts the
+settings choose (``front_lists``) and, beside it, over the computed fronts.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import polars as pl
 from .chain import evaluate
 from .grid import Grid, parse_design
 from .settings import MAX_REGEN_EFFICIENCY, Settings
-from .study import LABEL_LEGEND
+from .study import LABEL_LEGEND, StudyParameters, condition_figures, flatten_figures
 
 DEFAULT_DESIGNS = ("mono:Cb", "bi:Ec")
 
@@ -61,10 +65,7 @@ def condition_report(grid: Grid, base: Settings, eta_max: float, designs: list[t
                         "power_w_per_kg_mean": _f(r["power_w_per_kg_mean"]),
                         "power_w_per_kg_sd": _f(r["power_w_per_kg_sd"])}
                        for r in fr.sort("power_w_per_kg_mean").iter_rows(named=True)]
-        imp = []
-        for p0, p1 in zip(d0["power_w_per_kg_mean"], d1["power_regen_w_per_kg_mean"]):
-            imp.append(None if p0 is None or p1 is None or p0 == 0 else 100.0 * (p0 - p1) / p0)
-        regen[dev] = _range(imp)
+        regen[dev] = _range(d1["regen_improvement_pct_mean"].to_list())   # per trial 100·η·p⁻/mean|P|
         deg = [None if a is None or b is None else a - b
                for a, b in zip(d0["reduction_pct_mean"], d0["reduction_penalised_pct_mean"])]
         mass[dev] = _range(deg)
@@ -72,7 +73,9 @@ def condition_report(grid: Grid, base: Settings, eta_max: float, designs: list[t
         for seg in ("waist", "thigh", "shank"):
             mass[dev][f"penalty_{seg}_w_per_kg"] = _range(d0[f"penalty_{seg}_w_per_kg"].to_list())
         nd = d1.filter(pl.col("front") == True)  # noqa: E712
-        nondom[dev] = [{"label": r["label"], "reduction_penalised_pct_mean": _f(r["reduction_penalised_pct_mean"]),
+        mass[dev]["efficiency_loss_pct"] = _range(d0["efficiency_loss_pct_mean"].to_list())
+        nondom[dev] = [{"label": r["label"], "reduction_unpowered_pct_mean": _f(r["reduction_unpowered_pct_mean"]),
+                        "reduction_penalised_pct_mean": _f(r["reduction_penalised_pct_mean"]),
                         "power_regen_w_per_kg_mean": _f(r["power_regen_w_per_kg_mean"])}
                        for r in nd.sort("power_regen_w_per_kg_mean").iter_rows(named=True)]
     nondom["all"] = [f"{r['device']}:{r['label']}" for r in
@@ -83,9 +86,7 @@ def condition_report(grid: Grid, base: Settings, eta_max: float, designs: list[t
         row = {"eta": float(eta)}
         for dev in ("mono", "bi"):
             d = ee.filter(pl.col("device") == dev)
-            imp = [None if p0 is None or p1 is None or p0 == 0 else 100.0 * (p0 - p1) / p0
-                   for p0, p1 in zip(d["power_w_per_kg_mean"], d["power_regen_w_per_kg_mean"])]
-            row[dev] = _range(imp)
+            row[dev] = _range(d["regen_improvement_pct_mean"].to_list())
         series.append(row)
     out.update(fronts=fronts, regeneration=regen, regeneration_by_eta=series, mass_inertia=mass,
                non_dominated=nondom)
@@ -102,6 +103,23 @@ def condition_report(grid: Grid, base: Settings, eta_max: float, designs: list[t
                          "pos_power_w_per_kg_mean": _f(r0["pos_power_w_per_kg_mean"][0]),
                          "neg_power_w_per_kg_mean": _f(r0["neg_power_w_per_kg_mean"][0])})
     out["maf"] = maf_rows
+    design_rows = []
+    for dev, label in designs:
+        r0 = e0.filter((pl.col("device") == dev) & (pl.col("label") == label)).row(0, named=True)
+        r1 = e1.filter((pl.col("device") == dev) & (pl.col("label") == label)).row(0, named=True)
+        design_rows.append({"design": f"{dev}:{label}", **{k: _f(r0[k]) for k in (
+            "reduction_pct_mean", "reduction_pct_sd", "reduction_unpowered_pct_mean", "reduction_unpowered_pct_sd",
+            "reduction_penalised_pct_mean", "reduction_penalised_pct_sd", "efficiency_loss_pct_mean",
+            "power_w_per_kg_mean", "power_w_per_kg_sd")},
+            "power_regen_w_per_kg_mean": _f(r1["power_regen_w_per_kg_mean"]),
+            "regen_improvement_pct_mean": _f(r1["regen_improvement_pct_mean"]),
+            "ratio_below_one": bool(r0["ratio_below_one"])})
+    out["designs"] = design_rows
+    cg = grid.condition(base.condition)
+    params = StudyParameters.from_settings(base)
+    out["study"] = condition_figures(cg, params)
+    out["study_computed_fronts"] = condition_figures(cg, params.replace(fronts="computed"))
+    out["study_front_lists"] = params.fronts
     return out
 
 
@@ -172,4 +190,26 @@ def format_report(rep: dict) -> str:
         for r in c["maf"]:
             L.append(f"  {r['design']:8s} without regeneration {_pm(r['maf_w_per_kg'], r['maf_w_per_kg_sd'])}, "
                      f"with η = {c['eta_max']:.2f}: {_pm(r['maf_regen_w_per_kg'], r['maf_regen_w_per_kg_sd'])}")
+        L += _format_designs_and_study(c)
     return "\n".join(L)
+
+
+def _format_designs_and_study(c: dict) -> list[str]:
+    """Text of sections (7) and (8) of one condition."""
+    L = ["Named designs (R_unp: vs the device worn unpowered, the study's; R_net: vs no device):"]
+    for r in c.get("designs", []):
+        L.append(f"  {r['design']:8s} R {_pm(r['reduction_pct_mean'], r['reduction_pct_sd'], '{:.1f}')} %, "
+                 f"R_unp {_pm(r['reduction_unpowered_pct_mean'], r['reduction_unpowered_pct_sd'], '{:.1f}')} %, "
+                 f"R_net {_pm(r['reduction_penalised_pct_mean'], r['reduction_penalised_pct_sd'], '{:.1f}')} %, "
+                 f"efficiency loss {_pm(r['efficiency_loss_pct_mean'], None, '{:.1f}')} %, "
+                 f"power {_pm(r['power_w_per_kg_mean'], r['power_w_per_kg_sd'])} → "
+                 f"{_pm(r['power_regen_w_per_kg_mean'], None)} W/kg with regeneration "
+                 f"({_pm(r['regen_improvement_pct_mean'], None, '{:.1f}')} % saved)"
+                 + ("  [N < 1: motor peak torque above the actuator limit]" if r["ratio_below_one"] else ""))
+    if "study" in c:
+        hand, comp = dict(flatten_figures(c["study"])), dict(flatten_figures(c["study_computed_fronts"]))
+        L.append(f"The reference study's post-processing (solver reproduce; fronts: {c['study_front_lists']} | computed):")
+        for name, value in hand.items():
+            other = comp.get(name, "n/a")
+            L.append(f"  {name}: {value}" + ("" if other == value else f"  | computed fronts: {other}"))
+    return L

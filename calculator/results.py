@@ -41,7 +41,10 @@ class TrialResults:
     penalty_thigh_w_per_kg: np.ndarray    #: ΔMC_thigh [W/kg]
     penalty_shank_w_per_kg: np.ndarray    #: ΔMC_shank [W/kg]
     penalty_w_per_kg: np.ndarray          #: ΣΔMC [W/kg]
-    reduction_penalised_pct: np.ndarray   #: 100·(MR_u − (MR + ΣΔMC))/MR_u [%]
+    reduction_penalised_pct: np.ndarray   #: net reduction vs no device, 100·(MR_u − (MR + ΣΔMC))/MR_u [%]
+    reduction_unpowered_pct: np.ndarray   #: vs the device worn unpowered (the study), 100·(MR_u − MR)/(MR_u + ΣΔMC) [%]
+    efficiency_loss_pct: np.ndarray       #: 100·ΣΔMC/(MR_u + ΣΔMC) = 100·(R − R_unpowered)/R [%]
+    regen_improvement_pct: np.ndarray     #: power saved by regeneration, 100·η·p⁻/mean|P| [%]
     power_regen_w_per_kg: np.ndarray      #: consumption with regeneration Σ(mean|P| − η·p⁻) [W/kg]
     carrying_cost_w_per_kg: np.ndarray    #: Σβm/M + ΣγI/M of the MAF [W/kg]
     maf_w_per_kg: np.ndarray              #: MAF at η = 0 [W/kg]
@@ -68,8 +71,13 @@ class DesignSummary:
     penalty_waist_w_per_kg: np.ndarray     #: mean ΔMC_waist [W/kg]
     penalty_thigh_w_per_kg: np.ndarray     #: mean ΔMC_thigh [W/kg]
     penalty_shank_w_per_kg: np.ndarray     #: mean ΔMC_shank [W/kg]
-    reduction_penalised_pct_mean: np.ndarray  #: reduction after the penalty [%]
+    reduction_penalised_pct_mean: np.ndarray  #: net reduction after the penalty, vs no device [%]
     reduction_penalised_pct_sd: np.ndarray
+    reduction_unpowered_pct_mean: np.ndarray  #: the study's penalised reduction, vs the unpowered device [%]
+    reduction_unpowered_pct_sd: np.ndarray
+    efficiency_loss_pct_mean: np.ndarray   #: efficiency loss from mass and inertia [%]
+    efficiency_loss_pct_sd: np.ndarray
+    regen_improvement_pct_mean: np.ndarray  #: power saved by regeneration at η [%]
     hip_power_w_per_kg_mean: np.ndarray    #: hip mean|P| [W/kg]
     hip_power_w_per_kg_sd: np.ndarray
     knee_power_w_per_kg_mean: np.ndarray   #: knee mean|P| [W/kg]
@@ -92,7 +100,9 @@ class DesignSummary:
     waist_mass_kg: np.ndarray              #: both sides [kg]
     thigh_mass_kg: np.ndarray
     shank_mass_kg: np.ndarray
+    ratio_below_one: np.ndarray            #: N_hip or N_knee < 1: motor peak torque above the actuator limit
     front: list                            #: non-dominated in its device (penalised vs regen power)
+    front_net: list                        #: non-dominated in its device (net reduction vs regen power)
     front_raw: list                        #: non-dominated in its device (raw reduction vs power)
     front_all: list                        #: non-dominated across devices (penalised)
     front_all_raw: list                    #: non-dominated across devices (raw)
@@ -105,12 +115,13 @@ class DesignSummary:
 
 #: Columns of :meth:`DesignSummary.to_frame`, in order.
 COLUMNS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(DesignSummary))
-FRAME_SCHEMA = {k: (pl.Boolean if k.startswith("front") or k == "is_ideal" else
+FRAME_SCHEMA = {k: (pl.Boolean if k.startswith("front") or k in ("is_ideal", "ratio_below_one") else
                     pl.Utf8 if k in ("condition", "device", "label") else
                     pl.Int64 if k == "n_trials" else pl.Float64) for k in COLUMNS}
 
 #: Per-trial quantities of :meth:`DesignResult.per_trial` (and ``design_difference``).
-TRIAL_QUANTITIES = ("reduction_pct", "reduction_penalised_pct", "power_w_per_kg", "power_regen_w_per_kg",
+TRIAL_QUANTITIES = ("reduction_pct", "reduction_penalised_pct", "reduction_unpowered_pct",
+                    "efficiency_loss_pct", "power_w_per_kg", "power_regen_w_per_kg",
                     "maf_w_per_kg", "maf_regen_w_per_kg", "penalty_w_per_kg")
 
 
@@ -141,6 +152,8 @@ class DesignResult:
         arrays = {"reduction_pct": lambda: cg.q["metabolic_reduction_pct"],
                   "power_w_per_kg": lambda: cg.power,
                   "reduction_penalised_pct": lambda: t.reduction_penalised_pct,
+                  "reduction_unpowered_pct": lambda: t.reduction_unpowered_pct,
+                  "efficiency_loss_pct": lambda: t.efficiency_loss_pct,
                   "power_regen_w_per_kg": lambda: t.power_regen_w_per_kg,
                   "maf_w_per_kg": lambda: t.maf_w_per_kg,
                   "maf_regen_w_per_kg": lambda: t.maf_regen_w_per_kg,
@@ -150,10 +163,21 @@ class DesignResult:
         return arrays[quantity]()
 
 
-def summary_values(cg: ConditionGrid, t: TrialResults) -> dict[str, object]:
-    """Every :class:`DesignSummary` field but the fronts: mean ± SD over trials
-    (:mod:`exopareto.calculator.stats`) of ``t`` and of the stored figures of ``cg``."""
-    m, sd = stats.nanmean, stats.nansd
+def summary_values(cg: ConditionGrid, t: TrialResults, settings=None) -> dict[str, object]:
+    """Every :class:`DesignSummary` field but the fronts: mean ± SD over trials of ``t`` and of
+    the stored figures of ``cg``.
+
+    With ``settings``: SD denominator n or n − 1 (``sd_denominator``) and, for torque-limited
+    configurations, Tukey outliers dropped first (``outlier_filter = 'tukey'``, the reference
+    study's configuration means); ideal devices always use every trial. Without: plain mean and
+    sample SD (:mod:`exopareto.calculator.stats`).
+    """
+    if settings is None:
+        m, sd = stats.nanmean, stats.nansd
+        mt, sdt = m, sd
+    else:
+        m, sd = _settings_stats(cg, settings, tukey=False)
+        mt, sdt = _settings_stats(cg, settings, tukey=True)
     red = cg.q["metabolic_reduction_pct"]
     n = cg.n_configs
     return dict(
@@ -162,20 +186,51 @@ def summary_values(cg: ConditionGrid, t: TrialResults) -> dict[str, object]:
         knee_limit_nm=cg.knee_limit_nm, is_ideal=cg.is_ideal,
         n_trials=stats.count_finite(red).astype(np.int64),
         metabolic_w_per_kg_mean=m(cg.q["metabolic_w_per_kg"]), metabolic_w_per_kg_sd=sd(cg.q["metabolic_w_per_kg"]),
-        reduction_pct_mean=m(red), reduction_pct_sd=sd(red),
-        penalty_w_per_kg_mean=m(t.penalty_w_per_kg), penalty_w_per_kg_sd=sd(t.penalty_w_per_kg),
+        reduction_pct_mean=mt(red), reduction_pct_sd=sdt(red),
+        penalty_w_per_kg_mean=mt(t.penalty_w_per_kg), penalty_w_per_kg_sd=sdt(t.penalty_w_per_kg),
         penalty_waist_w_per_kg=m(t.penalty_waist_w_per_kg), penalty_thigh_w_per_kg=m(t.penalty_thigh_w_per_kg),
         penalty_shank_w_per_kg=m(t.penalty_shank_w_per_kg),
-        reduction_penalised_pct_mean=m(t.reduction_penalised_pct),
-        reduction_penalised_pct_sd=sd(t.reduction_penalised_pct),
+        reduction_penalised_pct_mean=mt(t.reduction_penalised_pct),
+        reduction_penalised_pct_sd=sdt(t.reduction_penalised_pct),
+        reduction_unpowered_pct_mean=mt(t.reduction_unpowered_pct),
+        reduction_unpowered_pct_sd=sdt(t.reduction_unpowered_pct),
+        efficiency_loss_pct_mean=mt(t.efficiency_loss_pct), efficiency_loss_pct_sd=sdt(t.efficiency_loss_pct),
+        regen_improvement_pct_mean=mt(t.regen_improvement_pct),
         hip_power_w_per_kg_mean=m(cg.hip_abs), hip_power_w_per_kg_sd=sd(cg.hip_abs),
         knee_power_w_per_kg_mean=m(cg.knee_abs), knee_power_w_per_kg_sd=sd(cg.knee_abs),
-        power_w_per_kg_mean=m(cg.power), power_w_per_kg_sd=sd(cg.power),
-        power_regen_w_per_kg_mean=m(t.power_regen_w_per_kg), power_regen_w_per_kg_sd=sd(t.power_regen_w_per_kg),
+        power_w_per_kg_mean=mt(cg.power), power_w_per_kg_sd=sdt(cg.power),
+        power_regen_w_per_kg_mean=mt(t.power_regen_w_per_kg), power_regen_w_per_kg_sd=sdt(t.power_regen_w_per_kg),
         neg_power_w_per_kg_mean=m(cg.neg), pos_power_w_per_kg_mean=m(cg.pos),
         max_pos_power_w_per_kg_mean=m(cg.max_pos),
         maf_w_per_kg=m(t.maf_w_per_kg), maf_w_per_kg_sd=sd(t.maf_w_per_kg),
         maf_regen_w_per_kg=m(t.maf_regen_w_per_kg), maf_regen_w_per_kg_sd=sd(t.maf_regen_w_per_kg),
         transmission_hip=m(t.transmission_hip), transmission_knee=m(t.transmission_knee),
         thigh_inertia_kg_m2=m(t.thigh_inertia_kg_m2), shank_inertia_kg_m2=m(t.shank_inertia_kg_m2),
-        waist_mass_kg=t.waist_mass_kg, thigh_mass_kg=t.thigh_mass_kg, shank_mass_kg=t.shank_mass_kg)
+        waist_mass_kg=t.waist_mass_kg, thigh_mass_kg=t.thigh_mass_kg, shank_mass_kg=t.shank_mass_kg,
+        ratio_below_one=np.any((t.transmission_hip < 1.0) | (t.transmission_knee < 1.0), axis=-1))
+
+
+def _settings_stats(cg: ConditionGrid, settings, tukey: bool):
+    """(mean, sd) functions over trials per the settings' statistics choices (see
+    :func:`summary_values`); ``tukey`` applies the outlier filter (when the settings ask for it)
+    to the torque-limited rows."""
+    from .study import mean_sd
+
+    ddof = 0 if settings.sd_denominator == "n" else 1
+    rows = (~np.asarray(cg.is_ideal, bool))[:, None] if tukey and settings.outlier_filter == "tukey" else None
+    cache: dict[int, tuple] = {}
+
+    def both(x):
+        key = id(x)
+        if key not in cache:
+            arr = np.asarray(x, float)
+            if rows is None or arr.ndim != 2:
+                cache[key] = (x, mean_sd(arr, ddof))
+            else:
+                from .study import tukey_filter
+
+                filtered = np.where(rows, tukey_filter(arr), arr)
+                cache[key] = (x, mean_sd(filtered, ddof))
+        return cache[key][1]
+
+    return (lambda x: both(x)[0]), (lambda x: both(x)[1])

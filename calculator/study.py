@@ -38,26 +38,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import browning as _browning
+from . import maf as _maf
 from . import pareto as _pareto
-from .parameters import PARAMETERS, PLACEMENT_ROWS
-
-
-def _default(name: str):
-    """The parameter table's default of setting ``name`` (written only there)."""
-    return PARAMETERS[name].default
-
-
-#: Upper bound of η (the parameter table's ``regen_efficiency`` maximum): the study's largest η.
-_ETA_MAX = PARAMETERS["regen_efficiency"].maximum
+from .parameters import PARAMETERS
+from .settings import MOTOR_SEGMENTS, Settings
 
 # --------------------------------------------------------------------------------------------
 # parameters and presets
 
+_ETA_MAX = PARAMETERS["regen_efficiency"].maximum     #: 0.65, the top of the study's sweep
 #: Regeneration efficiencies η of the study's sweep (Paretofront_Regeneration_Plot.py).
 STUDY_ETA_SWEEP = (0.0, 0.30, 0.37, 0.50, _ETA_MAX)
 #: η reported by ``solver reproduce`` (keys "0.30", "0.65").
 REPORTED_ETAS = (0.30, _ETA_MAX)
-FRONT_CHOICES = ("hand", "computed")
+FRONT_CHOICES = PARAMETERS["front_lists"].choices
 #: One-line legend of the configuration labels (the study's naming).
 LABEL_LEGEND = ("labels: hip letter A B C D E = 70 60 50 40 30 N·m peak-torque limit, knee letter "
                 "a b c d e = 70 60 50 40 30 N·m (e.g. Cb = hip 50, knee 60 N·m); ideal = unlimited")
@@ -79,13 +73,8 @@ class UnitPlacement:
     shank_com_below_knee_m: float
 
 
-#: The study's placements (Paretofront_AddingMass_Plots.py; paper's placement table), per side.
-STUDY_PLACEMENTS = {
-    "bi": UnitPlacement(*PLACEMENT_ROWS["bi"][0]),              # the parameter table's rows
-    "mono": UnitPlacement(*PLACEMENT_ROWS["mono_knee"][0]),     # knee unit at the knee (typical)
-    "mono_thigh": UnitPlacement(3.0, 2.5, 0.20, 0.9, 0.18),    # knee unit on the thigh near the hip
-    "mono_shank": UnitPlacement(3.0, 1.0, 0.23, 2.4, 0.13),    # knee unit on the upper shank
-}
+#: Settings placement row of each of the study's placements.
+_PLACEMENT_ROWS = {"bi": "bi", "mono": "mono_knee", "mono_thigh": "mono_thigh", "mono_shank": "mono_shank"}
 
 
 def _labels(indices_1based: tuple[int, ...]) -> tuple[str, ...]:
@@ -114,82 +103,97 @@ STUDY_HAND_FRONTS = {
 
 @dataclass(frozen=True)
 class StudyParameters:
-    """Every number and choice of the study's post-processing (editable; presets below).
+    """Every number and choice of the study's post-processing, taken from
+    :class:`~exopareto.calculator.settings.Settings` (the parameter table; presets ``study`` and
+    ``consistent``, docs/calculator.md#presets) by :meth:`from_settings`.
 
     Attributes (units in the names)
     ----------
     preset : str
-        Name of the preset these values started from ('study', 'consistent' or 'custom').
+        Name of the preset the settings came from ('study', 'consistent' or 'custom').
     motor_peak_torque_nm, rotor_inertia_kg_m2 : float
-        Motor peak torque T_m (N = T_limit/T_m) and rotor inertia I_m (Maxon EC90 values of the
-        study; defaults from the parameter table, docs/calculator.md#settings).
+        Motor peak torque T_m (N = T_limit/T_m) and rotor inertia I_m.
     rotors_per_joint : float
-        Reflected rotor inertias I_m·N² counted per joint in the segment inertia: 1 in the study's
-        code (one motor for two legs), 2 when each leg's actuator is counted (consistent).
+        Reflected rotor inertias I_m·N² per joint (study: 1; consistent: 2, one motor per leg).
     sides : float
-        Legs carrying the per-side masses (2: the study doubles the placement table).
+        Legs carrying the per-side masses (2).
     thigh_length_m : float
-        Hip-to-knee distance added to the shank CoM (0.52 m in the study's code; 0.40 m, the
-        generic OpenSim femur, in the consistent preset).
+        Hip-to-knee distance added to the shank CoM (study 0.52 m, consistent 0.40 m).
     leg_inertia_kg_m2 : float
-        Unloaded leg inertia I_leg of Browning et al. (2007) (the parameter table's default).
+        Unloaded leg inertia I_leg of Browning et al. (2007).
     browning_variant : str
-        'verbatim' (the study: regression lines with their intercepts) or 'anchored' (no penalty
-        for a device without mass and inertia) — see :mod:`exopareto.calculator.browning`.
+        'verbatim' (study) or 'anchored' (consistent), :mod:`exopareto.calculator.browning`.
     placements : dict
-        ``{'bi', 'mono', 'mono_thigh', 'mono_shank'} → UnitPlacement`` (per side).
+        ``{'bi', 'mono', 'mono_thigh', 'mono_shank'} → UnitPlacement`` (per side, incl. the
+        settings' extra motor mass on each motor's segment).
     maf_muscle_efficiency : float
-        η_m of the augmentation factor (0.41, Mooney et al. 2014).
-    maf_beta_w_per_kg : dict
-        Metabolic cost per kg carried: foot 14.8, shank 5.6, thigh 5.6, waist 3.2 (study's code)
-        or 3.3 W/kg (Mooney et al. 2014, consistent).
-    maf_gamma_w_per_kg_m2 : dict
-        Per kg·m² of segment inertia: foot 47.22, shank 27.78, thigh 125.07 (the study).
+        η_m of the augmentation factor (Mooney et al. 2014).
+    maf_beta_w_per_kg, maf_gamma_w_per_kg_m2 : dict
+        MAF costs per kg carried (β; waist from the settings) and per kg·m² (γ).
     maf_mass_multiplier : float
-        Factor applied to the per-side masses in the β term: 4 in the study's code (the caller
-        passes both-side masses and the MAF doubles them again), 2 (both sides once) consistent.
+        Factor on the per-side masses in the β term (study 4: doubled twice; consistent 2).
     maf_mono_thigh_com_m : float or None
-        Mono thigh CoM used in the MAF's inertia (0.20 m in the study's code, although the
-        penalty uses 0.30 m); None = the placement's own CoM (consistent).
-    maf_regen_efficiency : float
-        η of the MAF "with regeneration" (the upper bound of ``regen_efficiency``): P_dis·(1 − η).
-    selection_regen_efficiency : float
-        η of ``power_regen_065_w_per_kg`` in the case study (the upper bound of ``regen_efficiency``).
+        Mono thigh CoM in the MAF's inertia (study 0.20 m; None = the placement's own).
+    maf_regen_efficiency, selection_regen_efficiency : float
+        η of the MAF "with regeneration" and of ``power_regen_065_w_per_kg`` (0.65).
     tukey_outliers : bool
-        Drop Tukey outliers (beyond 1.5·IQR of the trials) per configuration before the means of
-        configuration figures (the study's ``pareto_avg_std_energy``); never for ideal devices
-        and the case-study designs (the study uses plain means there).
+        Drop Tukey outliers per configuration before configuration means (study); never for ideal
+        devices and the case-study designs (the study uses plain means there).
     sd_ddof : int
-        SD denominator n − ddof: 0 in the study (numpy ``nanstd``), 1 (sample SD) consistent.
+        SD denominator n − ddof (study 0, consistent 1).
     fronts : str
-        'hand' (the study's typed lists, :data:`STUDY_HAND_FRONTS`) or 'computed' (our dominance
-        on the mean objectives).
+        'hand' (:data:`STUDY_HAND_FRONTS`) or 'computed'.
     designs : tuple
         The case-study designs (device, label).
     """
 
-    preset: str = "study"
-    motor_peak_torque_nm: float = _default("motor_peak_torque_nm")
-    rotor_inertia_kg_m2: float = _default("rotor_inertia_kg_m2")
-    rotors_per_joint: float = 1.0
-    sides: float = 2.0
-    thigh_length_m: float = 0.52
-    leg_inertia_kg_m2: float = _default("unloaded_leg_inertia_kg_m2")
-    browning_variant: str = "verbatim"
-    placements: dict = field(default_factory=lambda: dict(STUDY_PLACEMENTS))
-    maf_muscle_efficiency: float = 0.41
-    maf_beta_w_per_kg: dict = field(default_factory=lambda: {"foot": 14.8, "shank": 5.6,
-                                                             "thigh": 5.6, "waist": 3.2})
-    maf_gamma_w_per_kg_m2: dict = field(default_factory=lambda: {"foot": 47.22, "shank": 27.78,
-                                                                 "thigh": 125.07})
-    maf_mass_multiplier: float = 4.0
-    maf_mono_thigh_com_m: float | None = 0.20
-    maf_regen_efficiency: float = _ETA_MAX
-    selection_regen_efficiency: float = _ETA_MAX
-    tukey_outliers: bool = True
-    sd_ddof: int = 0
-    fronts: str = "hand"
+    preset: str
+    motor_peak_torque_nm: float
+    rotor_inertia_kg_m2: float
+    rotors_per_joint: float
+    sides: float
+    thigh_length_m: float
+    leg_inertia_kg_m2: float
+    browning_variant: str
+    placements: dict
+    maf_muscle_efficiency: float
+    maf_beta_w_per_kg: dict
+    maf_gamma_w_per_kg_m2: dict
+    maf_mass_multiplier: float
+    maf_mono_thigh_com_m: float | None
+    maf_regen_efficiency: float
+    selection_regen_efficiency: float
+    tukey_outliers: bool
+    sd_ddof: int
+    fronts: str
     designs: tuple = (("mono", "Cb"), ("bi", "Ec"), ("bi", "Ee"))
+
+    @classmethod
+    def from_settings(cls, settings, preset: str = "custom") -> "StudyParameters":
+        """The study's parameters of ``settings`` (a validated ``Settings``)."""
+        settings.validate()
+        places = {}
+        for name, row in _PLACEMENT_ROWS.items():
+            p = settings.placement_masses(row)
+            extra = {"waist": 0.0, "thigh": 0.0, "shank": 0.0}
+            for segment in MOTOR_SEGMENTS[row].values():
+                extra[segment] += settings.motor_mass_kg
+            places[name] = UnitPlacement(p.waist_mass_kg + extra["waist"], p.thigh_mass_kg + extra["thigh"],
+                                         p.thigh_com_m, p.shank_mass_kg + extra["shank"],
+                                         p.shank_com_below_knee_m)
+        beta = dict(_maf.BETA_W_PER_KG, waist=settings.maf_beta_waist_w_per_kg)
+        return cls(preset=preset, motor_peak_torque_nm=settings.motor_peak_torque_nm,
+                   rotor_inertia_kg_m2=settings.rotor_inertia_kg_m2, rotors_per_joint=settings.rotors_per_joint,
+                   sides=2.0, thigh_length_m=settings.thigh_length_m,
+                   leg_inertia_kg_m2=settings.unloaded_leg_inertia_kg_m2,
+                   browning_variant=settings.browning_variant, placements=places,
+                   maf_muscle_efficiency=_maf.MUSCLE_EFFICIENCY, maf_beta_w_per_kg=beta,
+                   maf_gamma_w_per_kg_m2=dict(_maf.GAMMA_W_PER_KG_M2),
+                   maf_mass_multiplier=settings.maf_mass_multiplier,
+                   maf_mono_thigh_com_m=settings.maf_mono_thigh_com_m,
+                   maf_regen_efficiency=_ETA_MAX, selection_regen_efficiency=_ETA_MAX,
+                   tukey_outliers=settings.outlier_filter == "tukey",
+                   sd_ddof=0 if settings.sd_denominator == "n" else 1, fronts=settings.front_lists)
 
     def replace(self, **changes) -> "StudyParameters":
         """A copy with ``changes`` applied (validated); ``preset`` becomes 'custom' unless given."""
@@ -198,8 +202,9 @@ class StudyParameters:
 
     def validate(self) -> "StudyParameters":
         """Raise ``ValueError`` naming the first bad field; return self."""
-        if self.browning_variant not in _browning_variants():
-            raise ValueError(f"browning_variant: {self.browning_variant!r} is not one of {_browning_variants()}")
+        if self.browning_variant not in PARAMETERS["browning_variant"].choices:
+            raise ValueError(f"browning_variant: {self.browning_variant!r} is not one of "
+                             f"{PARAMETERS['browning_variant'].choices}")
         if self.fronts not in FRONT_CHOICES:
             raise ValueError(f"fronts: {self.fronts!r} is not one of {FRONT_CHOICES}")
         for name in ("motor_peak_torque_nm", "leg_inertia_kg_m2", "maf_muscle_efficiency"):
@@ -223,29 +228,24 @@ class StudyParameters:
         return self
 
 
-def _browning_variants() -> tuple[str, ...]:
-    return ("verbatim", "anchored")
-
-
-#: The study's choices exactly (facts 1–7 of docs/calculator.md "Presets").
-STUDY = StudyParameters()
-
-#: Our corrected choices (docs/calculator.md "Presets", each quirk's consistent alternative).
-CONSISTENT = StudyParameters(
-    preset="consistent", rotors_per_joint=2.0, thigh_length_m=_default("thigh_length_m"),
-    browning_variant=_default("browning_variant"),
-    maf_beta_w_per_kg={"foot": 14.8, "shank": 5.6, "thigh": 5.6, "waist": 3.3},
-    maf_mass_multiplier=2.0, maf_mono_thigh_com_m=None, tukey_outliers=False, sd_ddof=1,
-    fronts="computed")
-
-PRESETS = {"study": STUDY, "consistent": CONSISTENT}
-
-
 def preset(name: str) -> StudyParameters:
     """The :class:`StudyParameters` of preset ``name`` ('study' or 'consistent')."""
-    if name not in PRESETS:
+    if name not in PRESET_NAMES:
         raise ValueError(f"preset: {name!r} is not one of {PRESET_NAMES}")
-    return PRESETS[name]
+    return StudyParameters.from_settings(Settings.from_preset(name), preset=name)
+
+
+#: The study's choices exactly (facts 1–7 of docs/calculator.md#presets).
+STUDY = preset("study")
+#: Our corrected choices (docs/calculator.md#presets, each quirk's consistent alternative).
+CONSISTENT = preset("consistent")
+#: The study's placements (per side) under the default settings.
+STUDY_PLACEMENTS = dict(STUDY.placements)
+
+
+def _default(value, name: str):
+    """``value``, or the parameter table's default of ``name`` when it is None."""
+    return PARAMETERS[name].default if value is None else value
 
 
 # --------------------------------------------------------------------------------------------
@@ -343,8 +343,8 @@ def placement_improvement_pct(reduction_penalised_alt, reduction_penalised_typic
 # inertias and the Browning penalty
 
 
-def segment_inertias_kg_m2(ratio_hip, ratio_knee, placement: UnitPlacement, rotor_inertia_kg_m2=_default("rotor_inertia_kg_m2"),
-                           rotors_per_joint=1.0, sides=2.0, thigh_length_m=0.52, thigh_com_m=None):
+def segment_inertias_kg_m2(ratio_hip, ratio_knee, placement: UnitPlacement, rotor_inertia_kg_m2=None,
+                           rotors_per_joint=None, sides=2.0, thigh_length_m=None, thigh_com_m=None):
     """Thigh and shank inertias about the hip of a device on both legs (kg·m²).
 
         I_thigh = r·I_m·N_hip² + c_thigh²·(s·m_thigh)
@@ -360,6 +360,8 @@ def segment_inertias_kg_m2(ratio_hip, ratio_knee, placement: UnitPlacement, roto
         Transmission ratios N (dimensionless), e.g. T_limit/T_m.
     placement : UnitPlacement
         Per-side masses [kg] and CoM distances [m].
+    rotor_inertia_kg_m2, rotors_per_joint, thigh_length_m : float, optional
+        I_m [kg·m²], r [-] and l_thigh [m]; default: the parameter table's (the study's).
     thigh_com_m : float, optional
         Override of the thigh unit's CoM below the hip [m] (the study's MAF uses 0.20 m for mono).
 
@@ -368,6 +370,9 @@ def segment_inertias_kg_m2(ratio_hip, ratio_knee, placement: UnitPlacement, roto
     (I_thigh, I_shank) : tuple of ndarray
         [kg·m²], both legs.
     """
+    rotor_inertia_kg_m2 = _default(rotor_inertia_kg_m2, "rotor_inertia_kg_m2")
+    rotors_per_joint = _default(rotors_per_joint, "rotors_per_joint")
+    thigh_length_m = _default(thigh_length_m, "thigh_length_m")
     c_thigh = placement.thigh_com_m if thigh_com_m is None else thigh_com_m
     rot = rotors_per_joint * rotor_inertia_kg_m2
     i_thigh = rot * np.asarray(ratio_hip, float) ** 2 + c_thigh ** 2 * (sides * placement.thigh_mass_kg)
@@ -377,7 +382,7 @@ def segment_inertias_kg_m2(ratio_hip, ratio_knee, placement: UnitPlacement, roto
 
 
 def browning_penalty_w_per_kg(placement: UnitPlacement, i_thigh_kg_m2, i_shank_kg_m2, unassisted_w_per_kg,
-                              sides=2.0, leg_inertia_kg_m2=_default("unloaded_leg_inertia_kg_m2"), variant="verbatim"):
+                              sides=2.0, leg_inertia_kg_m2=None, variant="verbatim"):
     """Browning et al. (2007) change of metabolic rate ΔMC of carrying a device (W/kg).
 
         ΔMC = 0.045·m_waist + 0.075·m_thigh + ((−0.74 + 1.81·I_r,thigh)·U − U)
@@ -392,6 +397,7 @@ def browning_penalty_w_per_kg(placement: UnitPlacement, i_thigh_kg_m2, i_shank_k
     ndarray
         ΔMC [W/kg], broadcast over the inertias and U.
     """
+    leg_inertia_kg_m2 = _default(leg_inertia_kg_m2, "unloaded_leg_inertia_kg_m2")
     waist = _browning.delta_mc_waist_w_per_kg(sides * placement.waist_mass_kg)
     thigh = _browning.delta_mc_thigh_w_per_kg(sides * placement.thigh_mass_kg, i_thigh_kg_m2,
                                               unassisted_w_per_kg, leg_inertia_kg_m2, variant)
@@ -441,7 +447,7 @@ def dissipated_power_w(pos_power_w, neg_power_w, eta=0.0):
 
 
 def maf_w_per_kg(pos_power_w_per_kg, neg_power_w_per_kg, body_mass_kg, masses_kg, inertias_kg_m2,
-                 eta=0.0, beta_w_per_kg=None, gamma_w_per_kg_m2=None, muscle_efficiency=0.41):
+                 eta=0.0, beta_w_per_kg=None, gamma_w_per_kg_m2=None, muscle_efficiency=_maf.MUSCLE_EFFICIENCY):
     """Modified augmentation factor (W/kg): Mooney's AF with the study's inertia term.
 
         MAF = [ (p⁺·M − P_dis)/η_m − Σ_i β_i·m_i − Σ_j γ_j·I_j ] / M
@@ -467,8 +473,8 @@ def maf_w_per_kg(pos_power_w_per_kg, neg_power_w_per_kg, body_mass_kg, masses_kg
     muscle_efficiency : float
         η_m (0.41).
     """
-    beta = beta_w_per_kg or STUDY.maf_beta_w_per_kg
-    gamma = gamma_w_per_kg_m2 or STUDY.maf_gamma_w_per_kg_m2
+    beta = beta_w_per_kg or dict(_maf.BETA_W_PER_KG, waist=PARAMETERS["maf_beta_waist_w_per_kg"].default)
+    gamma = gamma_w_per_kg_m2 or _maf.GAMMA_W_PER_KG_M2
     m = np.asarray(body_mass_kg, float)
     pos_w = np.asarray(pos_power_w_per_kg, float) * m
     neg_w = np.asarray(neg_power_w_per_kg, float) * m
@@ -481,22 +487,38 @@ def maf_w_per_kg(pos_power_w_per_kg, neg_power_w_per_kg, body_mass_kg, masses_kg
 # statistics
 
 
+def nan_percentiles(x, qs, axis: int = -1):
+    """numpy's linear-interpolation percentiles ``qs`` (0–100) over the non-NaN values along
+    ``axis`` (NaN where a slice has none) — vectorised, the same values as ``np.nanpercentile``."""
+    x = np.moveaxis(np.asarray(x, float), axis, -1)
+    srt = np.sort(x, axis=-1)                                   # NaN last
+    n = np.sum(np.isfinite(x), axis=-1, keepdims=True)
+    out = []
+    for q in qs:
+        pos = (q / 100.0) * np.maximum(n - 1, 0)
+        lo = np.floor(pos).astype(int)
+        hi = np.minimum(lo + 1, np.maximum(n - 1, 0))
+        frac = pos - lo
+        a = np.take_along_axis(srt, lo, axis=-1)
+        b = np.take_along_axis(srt, hi, axis=-1)
+        v = np.where(n > 0, a + frac * (b - a), np.nan)
+        out.append(np.moveaxis(v, -1, axis))
+    return out
+
+
 def tukey_filter(x, k: float = 1.5, axis: int = -1):
     """Values outside [Q1 − k·IQR, Q3 + k·IQR] along ``axis`` set to NaN (Tukey 1977).
 
-    Quartiles are numpy's linear-interpolation percentiles over the non-NaN values, as in the
-    study's ``outliers_iqr``; a value exactly on a fence is kept.
+    Quartiles are numpy's linear-interpolation percentiles over the non-NaN values
+    (:func:`nan_percentiles`), as in the study's ``outliers_iqr``; a value exactly on a fence is
+    kept.
     """
     x = np.array(x, float, copy=True)
     if x.size == 0 or np.all(np.isnan(x)):
         return x
+    q1, q3 = nan_percentiles(x, (25, 75), axis=axis)
+    iqr = q3 - q1
     with np.errstate(invalid="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            q1, q3 = np.nanpercentile(x, [25, 75], axis=axis, keepdims=True)
-        iqr = q3 - q1
         out = (x < q1 - k * iqr) | (x > q3 + k * iqr)
     x[out] = np.nan
     return x
@@ -789,11 +811,11 @@ def flatten_figures(c: dict | None) -> list[tuple[str, str]]:
             rows.append((f"regeneration improvement % {dev}, η = {eta}", _mi_text(v)))
     for name, v in c["maf_w_per_kg"].items():
         rows.append((f"MAF W/kg {name}", _pm_text(v)))
-        rows.append((f"MAF W/kg {name}, regeneration η = {_ETA_MAX:.2f}", _pm_text(v, "regen_mean", "regen_sd")))
+        rows.append((f"MAF W/kg {name}, regeneration η = 0.65", _pm_text(v, "regen_mean", "regen_sd")))
     for name, v in c["selection"].items():
         rows.append((f"{name} R_pen %", _pm_text(v["reduction_pen_pct"])))
         rows.append((f"{name} power W/kg", _pm_text(v["power_w_per_kg"])))
-        rows.append((f"{name} power η = {_ETA_MAX:.2f} W/kg", _pm_text(v["power_regen_065_w_per_kg"])))
+        rows.append((f"{name} power η = 0.65 W/kg", _pm_text(v["power_regen_065_w_per_kg"])))
     for dev in ("mono", "bi"):
         nd = c["non_dominated_penalised"][dev]
         rows.append((f"non-dominated (penalised) {dev}", "n/a" if nd is None else " ".join(nd)))

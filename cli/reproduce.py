@@ -6,46 +6,28 @@ Thin: reads the grid of one source and calls :func:`exopareto.calculator.study.r
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 
 SOURCES = ("reference", "exopareto")
 
 
-def _parse_set(params, items: list[str]):
-    """Apply ``NAME=VALUE`` overrides (scalar fields of StudyParameters) — ValueError naming NAME."""
-    fields = {f.name: f for f in dataclasses.fields(params)}
-    changes = {}
+def study_settings(preset_name: str, fronts: str | None, items: list[str] | None):
+    """``Settings`` of ``preset_name`` with ``--fronts`` and ``--set NAME=VALUE`` applied (units of
+    the names; ``ValueError`` naming the first unknown or invalid setting) and the preset label."""
+    from exopareto.calculator.parameters import parse_settings_text
+    from exopareto.calculator.settings import Settings
+
+    pairs = {}
     for item in items or []:
         name, sep, text = item.partition("=")
-        name = name.strip()
-        if not sep or name not in fields or name in ("placements", "maf_beta_w_per_kg",
-                                                         "maf_gamma_w_per_kg_m2", "designs", "preset"):
-            editable = sorted(n for n in fields if n not in ("placements", "maf_beta_w_per_kg",
-                                                             "maf_gamma_w_per_kg_m2", "designs", "preset"))
-            raise ValueError(f"--set {item!r}: expected NAME=VALUE with NAME one of {', '.join(editable)}")
-        current = getattr(params, name)
-        text = text.strip()
-        if isinstance(current, bool):
-            if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
-                raise ValueError(f"--set {name}: {text!r} is not true/false")
-            changes[name] = text.lower() in ("true", "1", "yes")
-        elif isinstance(current, str):
-            changes[name] = text
-        elif current is None or isinstance(current, float):
-            if text.lower() in ("none", "") and name == "maf_mono_thigh_com_m":
-                changes[name] = None
-            else:
-                try:
-                    changes[name] = float(text)
-                except ValueError:
-                    raise ValueError(f"--set {name}: {text!r} is not a number") from None
-        elif isinstance(current, int):
-            try:
-                changes[name] = int(text)
-            except ValueError:
-                raise ValueError(f"--set {name}: {text!r} is not an integer") from None
-    return params.replace(**changes) if changes else params
+        if not sep:
+            raise ValueError(f"--set {item!r}: expected NAME=VALUE")
+        pairs[name.strip()] = text
+    changes = parse_settings_text(pairs)
+    if fronts:
+        changes["front_lists"] = fronts
+    label = preset_name if not pairs else "custom"
+    return Settings.from_preset(preset_name, **changes), label
 
 
 def _fmt(d: dict | None, keys=("mean", "sd")) -> str:
@@ -102,13 +84,11 @@ def format_text(rep: dict) -> str:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from exopareto.calculator.grid import load_grid
-    from exopareto.calculator.study import preset, reproduce
+    from exopareto.calculator.study import StudyParameters, reproduce
     from exopareto.store import default_db_path
 
-    params = preset(args.preset)
-    if args.fronts:
-        params = dataclasses.replace(params, fronts=args.fronts)
-    params = _parse_set(params, args.set)
+    settings, label = study_settings(args.preset, args.fronts, args.set)
+    params = StudyParameters.from_settings(settings, preset=label)
     grid = load_grid(args.db or default_db_path(), args.source)
     rep = reproduce(grid, params)
     print(json.dumps(rep, indent=2) if args.json else format_text(rep))
@@ -133,6 +113,7 @@ def register(subparsers) -> None:
                    help="front memberships: the study's hand-typed lists or computed by dominance "
                         "(default: the preset's — hand for study, computed for consistent)")
     p.add_argument("--set", action="append", default=None, metavar="NAME=VALUE",
-                   help="override one number of the preset, e.g. --set thigh_length_m=0.40 (repeatable)")
+                   help="override one setting of the preset (the calculator's parameter table, units of the "
+                        "names), e.g. --set thigh_length_m=0.40 (repeatable; docs/calculator.md#settings)")
     p.add_argument("--json", action="store_true", help="print the JSON object (keys in docs/calculator.md)")
     p.set_defaults(func=_cmd_reproduce)

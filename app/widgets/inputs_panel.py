@@ -63,9 +63,14 @@ MAIN_FIELDS: tuple[Parameter, ...] = tuple(p for p in group_parameters("main") i
 PLACEMENT_ORDER = tuple(r for r in PLACEMENT_ROWS if r != "bi") + ("bi",)
 PLACEMENT_GROUPS: tuple[tuple[str, str, tuple[Parameter, ...]], ...] = tuple(
     (row, PLACEMENT_ROWS[row][1], group_parameters(row)) for row in PLACEMENT_ORDER)
+#: The reference study's post-processing choices (group 'study'): numeric fields and choices,
+#: in one collapsed group (docs/calculator.md#presets).
+STUDY_FIELDS: tuple[Parameter, ...] = tuple(p for p in group_parameters("study") if p.kind != "choice")
+STUDY_SELECTS: tuple[str, ...] = tuple(p.name for p in group_parameters("study") if p.kind == "choice")
 ALL_FIELDS: dict[str, Parameter] = {f.name: f for f in MAIN_FIELDS}
 for _row, _title, _fields in PLACEMENT_GROUPS:
     ALL_FIELDS.update({f.name: f for f in _fields})
+ALL_FIELDS.update({f.name: f for f in STUDY_FIELDS})
 
 
 def select_options(name: str) -> tuple[tuple[str, str], ...]:
@@ -112,7 +117,12 @@ class InputsPanel(VerticalScroll):
         for spec in MAIN_FIELDS:
             yield from self._field(spec)
         for name in SELECT_FIELDS:
-            if name != "condition":
+            if name != "condition" and name not in STUDY_SELECTS:
+                yield from self._select(name)
+        with Collapsible(title="Study post-processing (preset study)", collapsed=True, id="group-study"):
+            for spec in STUDY_FIELDS:
+                yield from self._field(spec)
+            for name in STUDY_SELECTS:
                 yield from self._select(name)
         for row, title, fields in PLACEMENT_GROUPS:
             with Collapsible(title=f"{title}, per side", collapsed=row != self._settings.placement,

@@ -1,10 +1,13 @@
 """Pareto plot: metabolic reduction vs device power of every configuration, both devices.
 
-Plots the calculator's result frame (``calculator.chain``). View 'penalised' (default): x = power
-consumption with regeneration at the current η (``power_regen_w_per_kg_mean``, W/kg; equal to
-mean|P| when η = 0), y = metabolic reduction with the Browning mass/inertia penalty
-(``reduction_penalised_pct_mean``, %), front = column ``front``. View 'raw': mean|P| vs the
-reduction without penalty, front = ``front_raw``. Points of each device's non-dominated set are
+Plots the calculator's result frame (``calculator.chain``). View 'penalised' (default, the
+reference study's axis): x = power consumption with regeneration at the current η
+(``power_regen_w_per_kg_mean``, W/kg; equal to mean|P| when η = 0), y = the study's penalised
+reduction, vs walking with the device worn unpowered, 100·(U − A)/(U + ΔMC)
+(``reduction_unpowered_pct_mean``, %), front = column ``front``. View 'net': the same power vs the
+net reduction vs walking without a device, 100·(U − A − ΔMC)/U (``reduction_penalised_pct_mean``),
+front = ``front_net``. View 'raw': mean|P| vs the reduction without penalty, front =
+``front_raw``. Points of each device's non-dominated set are
 joined by a line in order of power. Ideal
 (unlimited) devices are left out: they are unbounded references, not designs. Designs A and B are
 labelled.
@@ -17,13 +20,22 @@ import math
 import polars as pl
 from textual_plotext import PlotextPlot
 
-#: (x column, y column, front column, description) of the two views (key ``p`` toggles).
+#: (x column, y column, front column, description) of the views (key ``p`` cycles them).
 VIEWS = {
-    "penalised": ("power_regen_w_per_kg_mean", "reduction_penalised_pct_mean", "front",
-                  "reduction w/ penalty % vs power w/ regen W/kg"),
+    "penalised": ("power_regen_w_per_kg_mean", "reduction_unpowered_pct_mean", "front",
+                  "reduction % vs unpowered device (study) vs power w/ regen W/kg"),
+    "net": ("power_regen_w_per_kg_mean", "reduction_penalised_pct_mean", "front_net",
+            "net reduction % vs no device vs power w/ regen W/kg"),
     "raw": ("power_w_per_kg_mean", "reduction_pct_mean", "front_raw",
             "reduction % (no penalty) vs power W/kg (no regen)"),
 }
+#: Order in which key ``p`` cycles the views.
+VIEW_ORDER = ("penalised", "net", "raw")
+
+
+def next_view(view: str) -> str:
+    """The view after ``view`` in :data:`VIEW_ORDER`."""
+    return VIEW_ORDER[(VIEW_ORDER.index(view) + 1) % len(VIEW_ORDER)]
 DEVICE_COLORS = {"mono": "cyan", "bi": "orange"}
 DEVICE_NAMES = {"mono": "mono-articular", "bi": "bi-articular"}
 DESIGN_COLORS = {"A": "blue+", "B": "red+"}
@@ -78,5 +90,5 @@ class ParetoPlot(PlotextPlot):
         if n == 0:
             plt.title(f"{condition}: no configuration has both a reduction and a power value")
         self.border_title = ("Pareto  [cyan]● mono[/]  [#ffa500]● bi[/]  "
-                             f"(line = front, · dominated; p: {'raw' if view == 'penalised' else 'penalised'})")
+                             f"(line = front, · dominated; p: {next_view(view)})")
         self.refresh()

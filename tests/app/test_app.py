@@ -410,6 +410,9 @@ async def test_help_screen_and_keys(synthetic_db):
         assert main.table.sort_key == "device"
         await pilot.press("p")
         await pilot.pause()
+        assert main.view.pareto == "net"      # p cycles: penalised (the study's) → net → raw
+        await pilot.press("p")
+        await pilot.pause()
         assert main.view.pareto == "raw"
         assert main.query_one("#pareto").n_points == 2 * 5  # 5 limited designs per device
         await pilot.press("i")
@@ -533,8 +536,8 @@ async def test_one_evaluation_per_update_and_difference_from_it(synthetic_db, mo
         assert calls["run"] - before["run"] == 1
         assert calls["diff"] - before["diff"] == 2        # reduction and penalised reduction
         status = str(main.query_one("#status").render())
-        d = compare.design_difference(main.result, ("mono", "Aa"), ("bi", "Ee"), "reduction_penalised_pct")
-        assert f"red.+pen {d.diff_mean:+.1f}±{d.diff_sd:.1f}" in status
+        d = compare.design_difference(main.result, ("mono", "Aa"), ("bi", "Ee"), "reduction_unpowered_pct")
+        assert f"red. vs unpowered {d.diff_mean:+.1f}±{d.diff_sd:.1f}" in status
 
 
 # --------------------------------------------------------------------------------------------

@@ -74,14 +74,24 @@ def test_open_session_and_default_designs(synthetic_db):
     assert s.settings.regen_efficiency == 0.5
     with pytest.raises(ValueError, match="source"):
         session.open_session(synthetic_db, {"source": "nope"})
+    # a --set design that is not in the grid is an error, naming the slot and the labels there
+    with pytest.raises(ValueError, match=r"design_a: mono:Zz is not in the noload grid.*labels: "):
+        session.open_session(synthetic_db, {"design_a": "mono:Zz"})
     frame = chain.run_model(s.grid, s.settings).frame
+    # SYNTHETIC grid without Cb/Ec: A = the bi front's best penalised reduction (the study's,
+    # vs the unpowered device); B = mono with the same limits
     view = overrides.ViewOptions(design_b=("mono", "Zz"))
     warnings = session.default_designs(frame, view, "noload", "exopareto")
     assert len(warnings) == 1 and "design_b" in warnings[0]
-    # A: the bi front's best penalised reduction; B: mono with the same limits
     bi_front = frame.filter((pl.col("device") == "bi") & pl.col("front").fill_null(False))
-    best = bi_front.sort("reduction_penalised_pct_mean", descending=True)["label"][0]
+    best = bi_front.sort("reduction_unpowered_pct_mean", descending=True)["label"][0]
     assert view.design_a == ("bi", best) and view.design_b == ("mono", best)
+    # a grid with the study's case study: A = mono:Cb, B = bi:Ec
+    extra = pl.DataFrame({"device": ["mono", "bi"], "label": ["Cb", "Ec"]})
+    with_case = pl.concat([frame.select("device", "label"), extra])
+    view = overrides.ViewOptions()
+    assert session.default_designs(with_case, view, "noload", "exopareto") == []
+    assert (view.design_a, view.design_b) == (("mono", "Cb"), ("bi", "Ec"))
 
 
 def test_difference_text_reads_the_shown_result(synthetic_db):
@@ -90,9 +100,10 @@ def test_difference_text_reads_the_shown_result(synthetic_db):
     a, b = ("mono", "Aa"), ("bi", "Ee")
     text = session.difference_text(result, a, b)
     d = compare.design_difference(result, a, b, "reduction_pct")
-    dp = compare.design_difference(result, a, b, "reduction_penalised_pct")
+    dp = compare.design_difference(result, a, b, "reduction_unpowered_pct")
     assert text.startswith(f"B−A ({d.n_subjects} subj, paired)")
-    assert f"red. {d.diff_mean:+.1f}±{d.diff_sd:.1f}" in text and f"red.+pen {dp.diff_mean:+.1f}" in text
+    assert f"red. {d.diff_mean:+.1f}±{d.diff_sd:.1f}" in text
+    assert f"red. vs unpowered {dp.diff_mean:+.1f}" in text
     # B − A of a reduction = mean over subjects of B minus that of A
     assert d.diff_mean == pytest.approx(d.mean_b - d.mean_a)
     assert session.difference_text(result, a, a) is None
@@ -145,3 +156,37 @@ def test_profile_view_without_profiles_real_data(reference_db):
     result = chain.run_model(grid, Settings())
     d = compare.design_difference(result, ("mono", "Cb"), ("bi", "Ec"))
     assert d.n_subjects == 7 and math.isfinite(d.diff_mean)
+
+
+# ---------------------------------------------------------------- issue 9: first-screen checks
+def test_unknown_keys_and_designs_are_errors(synthetic_db, tmp_path, capsys):
+    from exopareto.app.__main__ import main
+
+    assert overrides.check_keys(["question_mark", "t", "ctrl+p", "down", "p"]) == (
+        "question_mark", "t", "ctrl+p", "down", "p")
+    for bad in ("foo", "ctrl+foo", "hyperspace+t"):
+        with pytest.raises(ValueError, match="--keys"):
+            overrides.check_keys([bad])
+    out = tmp_path / "x.svg"
+    assert main(["--db", str(synthetic_db), "--snapshot", str(out), "--keys", "t,bogus"]) == 2
+    assert "--keys: 'bogus'" in capsys.readouterr().err
+    assert main(["--db", str(synthetic_db), "--snapshot", str(out), "--set", "design_a=mono:Zz"]) == 2
+    assert "design_a: mono:Zz is not in the noload grid" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_ratio_below_one_is_flagged(synthetic_db):
+    """A motor peak torque above an actuator limit gives N = T_limit/T_m < 1: flagged per
+    configuration and named in the legend line (SYNTHETIC store)."""
+    grid = session.load_source(synthetic_db, "exopareto", "noload")
+    ok = chain.run_model(grid, Settings()).frame
+    assert not ok["ratio_below_one"].any() and session.ratio_warning(ok) is None
+    big = chain.run_model(grid, Settings(motor_peak_torque_nm=40.0)).frame   # 30 N·m limits → N = 0.75
+    flagged = big.filter(pl.col("ratio_below_one"))
+    assert flagged.height > 0 and (flagged["transmission_hip"].min() < 1 or flagged["transmission_knee"].min() < 1)
+    text = session.ratio_warning(big)
+    assert text.startswith("N < 1 (motor peak torque above the actuator limit)")
+    assert "R unp" in session.REDUCTION_LEGEND and "unpowered" in session.REDUCTION_LEGEND
+    from exopareto.app.table_columns import COLUMN_BY_KEY
+
+    assert COLUMN_BY_KEY["n_hip"].fmt(0.75) == "0.8<1!" and COLUMN_BY_KEY["n_hip"].fmt(25.0) == "25.0"

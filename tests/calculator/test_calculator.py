@@ -64,8 +64,8 @@ def test_browning_hand_computed():
 
 
 def test_browning_zero_mass_and_inertia_costs_nothing_when_anchored():
-    assert browning.delta_mc_thigh_w_per_kg(0, 0, 5.0) == 0
-    assert browning.delta_mc_shank_w_per_kg(0, 0, 5.0) == 0
+    assert browning.delta_mc_thigh_w_per_kg(0, 0, 5.0, variant="anchored") == 0
+    assert browning.delta_mc_shank_w_per_kg(0, 0, 5.0, variant="anchored") == 0
     # the verbatim regression keeps its intercept: 0.07 and 0.04665 of MC_u
     assert browning.delta_mc_thigh_w_per_kg(0, 0, 5.0, variant="verbatim") == pytest.approx(0.35)
     assert browning.delta_mc_shank_w_per_kg(0, 0, 5.0, variant="verbatim") == pytest.approx(0.04665 * 5)
@@ -86,11 +86,12 @@ def test_maf_hand_computed_and_regeneration():
     # non-dissipating design (p+ ≥ p-): MAF = p+/η_m − carry; regeneration leaves it unchanged
     assert maf.maf_w_per_kg(1.0, 0.4, carry) == pytest.approx(1.0 / 0.41 - carry)
     assert maf.maf_w_per_kg(1.0, 0.4, carry, eta=0.65) == pytest.approx(maf.maf_w_per_kg(1.0, 0.4, carry))
-    # dissipating design (p- > p+): p_disp = p- − p+, raised by regeneration, monotonic in η
-    assert maf.maf_w_per_kg(0.3, 0.8, 0.0) == pytest.approx((0.3 + 0.5) / 0.41)
+    # dissipating design (p- > p+): p_dis = p- − p+ lowers the MAF (Mooney et al. 2014);
+    # regeneration recovers a fraction η of it, (1 − η)·p_dis, so the MAF rises with η
+    assert maf.maf_w_per_kg(0.3, 0.8, 0.0) == pytest.approx((0.3 - 0.5) / 0.41)
     vals = [float(maf.maf_w_per_kg(0.3, 0.8, carry, eta=e)) for e in (0.0, 0.2, 0.4, 0.65)]
     assert all(b > a for a, b in zip(vals, vals[1:]))
-    assert vals[-1] == pytest.approx((0.3 + 1.65 * 0.5) / 0.41 - carry)
+    assert vals[-1] == pytest.approx((0.3 - 0.35 * 0.5) / 0.41 - carry)
     assert math.isnan(float(maf.maf_w_per_kg(np.nan, 0.3, carry)))
 
 
@@ -146,7 +147,7 @@ def _synthetic_grid(n_trials=4) -> cgrid.Grid:
 
 def test_evaluate_hand_computed_row():
     g = _synthetic_grid()
-    s = Settings(regen_efficiency=0.5)
+    s = Settings.from_preset("consistent", regen_efficiency=0.5)   # two rotors, 0.40 m, anchored
     df = chain.evaluate(g, s)
     r = df.filter((pl.col("device") == "bi") & (pl.col("label") == "Ee")).row(0, named=True)
     assert r["n_trials"] == 4 and r["reduction_pct_mean"] == pytest.approx(10.0)
@@ -177,7 +178,7 @@ def test_limiting_cases_synthetic():
     for p in ("bi", "mono_knee"):
         for k in ("waist_mass_kg", "thigh_mass_kg", "shank_mass_kg"):
             zero[f"{p}_{k}"] = 0.0
-    df = chain.evaluate(g, Settings(**zero))
+    df = chain.evaluate(g, Settings.from_preset("consistent", **zero))   # anchored: no device → no cost
     assert np.allclose(df["penalty_w_per_kg_mean"].to_numpy(), 0.0)
     assert np.allclose(df["reduction_penalised_pct_mean"].to_numpy(), df["reduction_pct_mean"].to_numpy())
     d0 = chain.evaluate(g, Settings())
@@ -354,7 +355,9 @@ def test_front_raw_matches_store_view(reference_db, ref_grid):
         con.close()
     ours = {}
     for cond in ("noload", "loaded"):
-        df = chain.evaluate(ref_grid, Settings(condition=cond)).filter(pl.col("front_raw").is_not_null())
+        # plain means (v_pareto_default averages every trial; the study preset drops Tukey outliers)
+        df = chain.evaluate(ref_grid, Settings(condition=cond, outlier_filter="none")).filter(
+            pl.col("front_raw").is_not_null())
         ours.update({(cond, d, l): f for d, l, f in df.select("device", "label", "front_raw").iter_rows()})
     assert ours == view and len(ours) == 75   # mono loaded torque-limited power is missing: 25 left out
 

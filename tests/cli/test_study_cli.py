@@ -50,7 +50,7 @@ def test_reproduce_text_set_and_errors(reference_db, capsys):
     out = capsys.readouterr().out
     assert "preset custom" in out and "hip letter" in out and "[loaded]" in out
     assert main(["reproduce", "--db", str(reference_db), "--set", "warp=9"]) == 2
-    assert "--set 'warp=9'" in capsys.readouterr().err
+    assert "warp: not a setting" in capsys.readouterr().err
     assert main(["reproduce", "--db", str(reference_db), "--set", "thigh_length_m=-1"]) == 2
     assert "thigh_length_m" in capsys.readouterr().err
 
