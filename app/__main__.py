@@ -88,11 +88,19 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"exopareto: error: {exc}", file=sys.stderr)
         return 2
+    if args.snapshot is not None and (args.snapshot.is_dir() or args.snapshot.name in ("", ".", "..")):
+        print(f"exopareto: error: --snapshot {args.snapshot}: is a directory; give a file name "
+              f"(e.g. {args.snapshot / 'exopareto.svg'})", file=sys.stderr)
+        return 2
     from exopareto.app.app import ExoParetoApp
 
     app = ExoParetoApp(db_path=args.db, overrides=overrides, export_dir=args.export_dir, preset=args.preset)
     if args.snapshot is not None:
-        asyncio.run(snapshot(app, args.snapshot, args.size, keys))
+        try:
+            asyncio.run(snapshot(app, args.snapshot, args.size, keys))
+        except OSError as exc:
+            print(f"exopareto: error: --snapshot {args.snapshot}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
         where = "store problem: " + app.problem.title if app.problem else "main screen"
         print(f"wrote {args.snapshot} ({where})")
         return 0 if app.problem is None else 1

@@ -29,7 +29,7 @@ from exopareto.app.overrides import ViewOptions
 from exopareto.app.profile_view import profile_title, profile_view
 from exopareto.app.session import (REDUCTION_LEGEND, Timing, default_designs, difference_text, load_source,
                                    open_session, ratio_warning, status_text)
-from exopareto.app.store_check import StoreProblem, check_store, unreadable
+from exopareto.app.store_check import StoreProblem, check_store, checksum_warning, unreadable
 from exopareto.app.widgets.config_table import ConfigTable
 from exopareto.app.widgets.help_screen import HelpScreen
 from exopareto.app.widgets.inputs_panel import SELECT_FIELDS, InputsPanel
@@ -55,6 +55,8 @@ class MainScreen(Screen):
         self.difference: str | None = None         # B − A text, computed once per update
         self.timing = Timing()
         self.last_refusal: str | None = None
+        #: set by the app when a source fails its content checksum (status line + notification)
+        self.integrity_warning: str | None = None
         self._profile_cache, self._compare_cache = {}, {}   # profile reads and comparisons
 
     def compose(self) -> ComposeResult:
@@ -94,6 +96,8 @@ class MainScreen(Screen):
         self.table.show_results(self.results)
         self._designs_changed()
         self.table.focus()
+        if self.integrity_warning:
+            self.notify(self.integrity_warning, title="Store integrity", severity="warning", timeout=30)
 
     # ---- results ----------------------------------------------------------------------------
     def recompute(self) -> None:
@@ -126,7 +130,8 @@ class MainScreen(Screen):
     def _update_status(self) -> None:
         n = 0 if self.results is None else self.results.height
         text = status_text(self.grid.source, self.settings.condition, n, self.view.design_a,
-                           self.view.design_b, self.difference, self.timing.total_ms, self.last_refusal)
+                           self.view.design_b, self.difference, self.timing.total_ms,
+                           self.last_refusal or self.integrity_warning)
         self.query_one("#status", Static).update(text, layout=False)
 
     # ---- messages from the widgets ----------------------------------------------------------
@@ -280,6 +285,7 @@ class ExoParetoApp(App):
             self.problem = unreadable(self.db_path, exc)
             return StoreErrorScreen(self.problem)
         self.main = MainScreen(s.db_path, s.grid, s.sources, s.settings, s.view, self.export_dir)
+        self.main.integrity_warning = checksum_warning(self.db_path)
         return self.main
 
     def recheck_store(self) -> None:

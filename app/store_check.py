@@ -2,7 +2,10 @@
 
 The app opens :class:`~exopareto.app.widgets.store_error_screen.StoreErrorScreen` with the
 :class:`StoreProblem` returned here (missing, a directory, empty, not an exopareto store, another
-schema version, being rebuilt, no results, unreadable), with the commands that build the store.
+schema version, being rebuilt, open in another program, damaged, no results, unreadable), with the
+commands that build the store; :func:`checksum_warning` says when a source fails its content
+checksum (the store is still shown, with the warning). The file is classified by
+:func:`exopareto.store.inspect_store` (docs/store.md).
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from pathlib import Path
 class StoreProblem:
     """Why the store cannot be shown and what to run about it."""
 
-    kind: str            # 'missing' | 'empty' | 'no_schema' | 'old_schema' | 'rebuilding' | 'no_results' | 'unreadable'
+    kind: str            # 'missing' | 'empty' | 'no_schema' | 'old_schema' | 'rebuilding' | 'locked' | 'damaged' | 'no_results' | 'unreadable'
     db_path: str
     title: str
     detail: str
@@ -34,46 +37,57 @@ def unreadable(db_path: Path | str, exc: BaseException) -> StoreProblem:
 
 
 def check_store(db_path: Path | str) -> StoreProblem | None:
-    """What prevents the app from showing ``db_path``, or None when it can be read."""
-    import duckdb
+    """What prevents the app from showing ``db_path``, or None when it can be read.
 
+    The file is classified by :func:`exopareto.store.inspect_store` (read-only); "being rebuilt"
+    is the writer lock held by a live process (never a stale marker file).
+    """
     from exopareto import store
 
     p = Path(db_path)
     cmds = build_commands(p)
     if store.is_being_rebuilt(p):
-        marker = store.building_marker(p)
-        try:
-            pid = marker.read_text().strip()
-        except OSError:
-            pid = "?"
         return StoreProblem("rebuilding", str(p), "The store is being rebuilt",
-                            f"Another process (PID {pid}) is writing a new version of this store "
-                            f"(marker {marker.name}). This screen re-checks every few seconds and "
-                            "opens the store as soon as the update is complete.", ())
-    if not p.exists():
+                            f"Another process ({store.describe_holder(p)}) is writing a new version of "
+                            f"this store (lock {store.lock_path(p).name}). This screen re-checks every few "
+                            "seconds and opens the store as soon as the update is complete.", ())
+    st = store.inspect_store(p)
+    force_cmds = tuple(c + " --force" for c in cmds)
+    if st.kind == "missing":
         return StoreProblem("missing", str(p), "No store at this path",
                             "The store file does not exist yet.", cmds)
-    if p.is_dir():
+    if st.kind == "directory":
         return StoreProblem("unreadable", str(p), "The store path is a directory",
-                            "--db must name a DuckDB file, not a folder.", cmds)
-    if p.stat().st_size == 0:
+                            "--db must name a DuckDB file, not a folder.", ())
+    if st.kind == "empty":
         return StoreProblem("empty", str(p), "The store file is empty",
                             "The file has 0 bytes (an interrupted copy or a placeholder).", cmds)
-    try:
-        version = store.read_schema_version(p)
-    except (duckdb.Error, OSError) as exc:
-        return StoreProblem("no_schema", str(p), "Not an exopareto store",
-                            f"DuckDB cannot open it as a database: {exc}", cmds)
-    if version is None:
+    if st.kind == "unreadable":
+        return StoreProblem("unreadable", str(p), "The store cannot be read",
+                            f"The file cannot be read: {st.detail}.", ())
+    if st.kind == "locked":
+        return StoreProblem("locked", str(p), "The store is open in another program",
+                            f"{st.problem()}. Close it there (e.g. a DuckDB shell or a notebook "
+                            "holding a read-write connection), then press r.", ())
+    if st.kind in ("not_duckdb", "damaged"):
+        return StoreProblem("no_schema" if st.kind == "not_duckdb" else "damaged", str(p),
+                            "Not an exopareto store" if st.kind == "not_duckdb" else "The store is damaged",
+                            f"{st.problem()}. Writers refuse to replace it; to replace it anyway:", force_cmds)
+    if st.kind in ("blank", "foreign"):
         return StoreProblem("no_schema", str(p), "Not an exopareto store",
                             "The file is a DuckDB database without the exopareto schema "
-                            "(no schema_info table).", cmds)
-    if version != store.SCHEMA_VERSION:
+                            f"(no schema_info table): {st.contents()}. Writers refuse to replace it; "
+                            "use another --db, or replace it (its content is lost):",
+                            cmds if st.kind == "blank" else force_cmds)
+    if st.kind == "bad_schema_version":
+        return StoreProblem("old_schema", str(p), "Store of an unknown schema version",
+                            f"{st.problem()}. Rebuild it (replaces it):", force_cmds)
+    if st.kind == "other_schema":
+        version = int(st.schema_version)
         age = "an older" if version < store.SCHEMA_VERSION else "a newer"
         return StoreProblem("old_schema", str(p), "Store of another schema version",
                             f"The store has schema version {version} ({age} exopareto); this "
-                            f"app reads version {store.SCHEMA_VERSION}. Rebuild it:", cmds)
+                            f"app reads version {store.SCHEMA_VERSION}. Rebuild it (replaces it):", force_cmds)
     try:
         sources = store.list_sources(p)
     except Exception as exc:  # noqa: BLE001 - any read failure becomes a message, not a traceback
@@ -82,3 +96,17 @@ def check_store(db_path: Path | str) -> StoreProblem | None:
         return StoreProblem("no_results", str(p), "The store holds no results yet",
                             "The schema is there but no grid has been written into it.", cmds)
     return None
+
+
+def checksum_warning(db_path: Path | str) -> str | None:
+    """A one-line warning when a source's content differs from its checksum (or cannot be read)."""
+    from exopareto import store
+
+    try:
+        bad = [r for r in store.verify_checksums(db_path) if r["status"] in ("mismatch", "damaged")]
+    except Exception as exc:  # noqa: BLE001 - a warning, never a crash
+        return f"store integrity could not be checked: {exc}"
+    if not bad:
+        return None
+    return ("store integrity: " + "; ".join(f"source '{r['source']}' {r['detail']}" for r in bad)
+            + " — results may be wrong; rebuild the source (`solver db info --check`)")

@@ -49,32 +49,74 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread by SIGTERM, so it unwinds exactly like Ctrl-C (SIGINT)."""
+
+
+def _on_sigterm(signum, frame):  # noqa: ARG001
+    raise Terminated()
+
+
+def install_signal_handlers() -> None:
+    """SIGTERM behaves like SIGINT: the running command unwinds (temporary files removed, worker
+    processes terminated, the previous store untouched) and exits 143."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _on_sigterm)
+
+
+def _one_line(exc: BaseException) -> str | None:
+    """The one-line message of a known error (bad data, store, OS, DuckDB), or None."""
+    from exopareto.datasets.errors import DataError
+    from exopareto.store import StoreError
+
+    if isinstance(exc, (DataError, StoreError, ValueError)):
+        return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    if isinstance(exc, ImportError) and "pip install" in str(exc):   # a missing optional extra
+        return str(exc).strip().splitlines()[0]
+    if isinstance(exc, OSError):
+        where = " → ".join(str(f) for f in (exc.filename, exc.filename2) if f)
+        what = exc.strerror or str(exc)
+        return f"{where}: {what}" if where else what
+    try:
+        import duckdb
+    except ImportError:  # pragma: no cover
+        return None
+    if isinstance(exc, duckdb.Error):
+        return f"DuckDB: {str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__}"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 1
+    install_signal_handlers()
     try:
         return int(args.func(args) or 0)
+    except Terminated:
+        print("terminated (SIGTERM); nothing was written", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print("interrupted; nothing was written", file=sys.stderr)
         return 130
     except BrokenPipeError:   # output piped into e.g. `head`, which closed early: not an error
         import os
 
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        import contextlib
+
+        with contextlib.suppress(OSError):   # no second error at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except Exception as exc:  # noqa: BLE001 - turn known errors into one clear line
-        from exopareto.datasets.errors import DataError
-        from exopareto.store import StoreError
-
-        from exopareto.solver.opensim_model import OpenSimMissingError
-
-        if args.traceback or not isinstance(exc, (DataError, StoreError, ValueError, FileNotFoundError,
-                                                  OpenSimMissingError)):
+        line = None if args.traceback else _one_line(exc)
+        if line is None:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {line}", file=sys.stderr)
         return 2
 
 

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
-from .options import UNITS, add_solver_options, solver_options
+from . import jsonout
+from .options import UNITS, add_force_option, add_solver_options, check_target_store, solver_options
 
 
 def cmd_build(args) -> int:
@@ -18,6 +18,7 @@ def cmd_build(args) -> int:
     opts = solver_options(args)
     extra = parse_limits(args.limits) if args.limits else None
     db = args.db or default_db_path()
+    check_target_store(db, args.force)
     if getattr(args, "model", None):
         from exopareto.solver.opensim_simulate import build_db_opensim
 
@@ -25,22 +26,26 @@ def cmd_build(args) -> int:
 
         progress = None if args.quiet else build.progress_printer(sys.stderr)
         summary = build_db_opensim(db, [opensim_trial(args, opts.n_frames)], extra_limits=extra, options=opts,
-                                   progress=progress, **_tension(args))
+                                   progress=progress, force=args.force, **_tension(args))
         return _report(summary, args)
     jobs = args.jobs or build.default_jobs()
+    if jobs < 1:
+        raise ValueError(f"--jobs {jobs}: must be ≥ 1")
     progress = None if args.quiet else build.progress_printer(sys.stderr)
     if args.executor == "dask" and not args.scheduler:
         raise ValueError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
     if args.scheduler and args.executor != "dask":
         raise ValueError("--scheduler is for --executor dask")
     summary = build.build_db(db, args.data, extra_limits=extra, jobs=jobs, options=opts, progress=progress,
-                             executor=args.executor, scheduler=args.scheduler)
+                             executor=args.executor, scheduler=args.scheduler,
+                             force=args.force, trial_filter=trial_filter(args),
+                             max_simulations=args.max_simulations)
     return _report(summary, args)
 
 
 def _report(summary: dict, args) -> int:
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(jsonout.dumps(summary, indent=2))
     else:
         units = (f", {summary['work_units']} work units, {summary['executor']}" if "work_units" in summary else "")
         times = (f"start-up {summary['load_s']:.1f} s, solve + streamed writes {summary['solve_s']:.1f} s of which "
@@ -50,6 +55,17 @@ def _report(summary: dict, args) -> int:
               f"{summary['configurations_per_trial']} configurations{units}) to {summary['db']} in "
               f"{summary['total_s']:.1f} s ({times}); status {summary['status_counts']}")
     return 0
+
+
+def trial_filter(args):
+    """``--subjects``/``--conditions`` → a predicate on trials (None: every trial)."""
+    subjects = {s.strip().zfill(2) for s in args.subjects.split(",") if s.strip()} if args.subjects else None
+    conditions = {c.strip() for c in args.conditions.split(",") if c.strip()} if args.conditions else None
+    if conditions and not conditions <= {"noload", "loaded"}:
+        raise ValueError(f"--conditions {args.conditions!r}: expected noload, loaded or both (comma list)")
+    if subjects is None and conditions is None:
+        return None
+    return lambda t: (subjects is None or t.subject_id in subjects) and (conditions is None or t.condition in conditions)
 
 
 def register(sub) -> None:
@@ -68,7 +84,14 @@ def register(sub) -> None:
     p.add_argument("--limits", help="extra torque limits, N·m: 'start:stop:step' (e.g. 30:70:2) or '35,45'; "
                                     "every hip × knee pair is added to the standard 70…30 grid")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--max-simulations", dest="max_simulations", type=int, default=None, metavar="N",
+                   help="allow a grid of up to N simulations (default 100,000; a larger --limits grid is "
+                        "refused before any work, with its size and estimated store size)")
+    p.add_argument("--subjects", help="only these subjects, comma list (e.g. 05,07): a partial grid for quick checks "
+                                      "and tests; the subset is recorded in provenance (trials_subset)")
+    p.add_argument("--conditions", help="only these conditions, comma list (noload, loaded): partial grid as --subjects")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_force_option(p)
     g = p.add_argument_group("your own OpenSim model and trial (instead of the study data)")
     from .run import add_model_argument
 

@@ -8,10 +8,11 @@ raw file differs from ``raw/SHA256SUMS``; 2 bad data (a :class:`DataError`, prin
 from __future__ import annotations
 
 import argparse
-import json
 import time
 import warnings
 from pathlib import Path
+
+from . import jsonout
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -121,7 +122,7 @@ def run_check(args: argparse.Namespace) -> int:
     summary = summarize(args.data, args.frames)
     mismatch = bool(summary["sha256sums"] and not summary["sha256sums"]["ok"])
     if args.json:
-        print(json.dumps(summary, indent=None))
+        print(jsonout.dumps(summary, indent=None))
     else:
         s = summary
         print(f"data dir      {s['data_dir']}")
@@ -168,7 +169,7 @@ def run_export(args: argparse.Namespace) -> int:
                           f"--start-s 0 --end-s {info['end_s']:.4f} --toe-off-s {info['toe_off_s']:.4f} "
                           f"--mass-kg {info['body_mass_kg']:g} --device bi --hip 40 --knee 30 --json")
     if args.json:
-        print(json.dumps(info, indent=2))
+        print(jsonout.dumps(info, indent=2))
     else:
         print(f"wrote {info['kinematics']} (IK, degrees) and {info['moments']} (ID, N·m)")
         print(f"cycle 0 – {info['end_s']:.4f} s (heel strike to heel strike), toe-off {info['toe_off_s']:.4f} s, "

@@ -1,31 +1,56 @@
-"""`solver db info`: schema version, counts and provenance of a store."""
+"""`solver db info`: schema version, counts and provenance of a store; `--check` verifies it."""
 
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
-def cmd_db_info(args) -> int:
-    from exopareto.store import default_db_path, store_info
+from . import jsonout
 
-    info = store_info(args.db or default_db_path())
+
+def cmd_db_info(args) -> int:
+    """Print the store's summary; with ``--check`` verify every source's content checksum.
+
+    Exit 0, or 1 when ``--check`` finds a source whose content differs from its checksum (or
+    that DuckDB cannot read); store problems are one ``error:`` line (exit 2, by ``cli.main``).
+    """
+    from exopareto.store import default_db_path, describe_holder, is_being_rebuilt, store_info, verify_checksums
+
+    db = args.db or default_db_path()
+    info = store_info(db)
+    if is_being_rebuilt(db):
+        info["being_rebuilt_by"] = describe_holder(db)
+    rc = 0
+    if args.check:
+        checks = verify_checksums(db)
+        info["check"] = checks
+        if any(c["status"] in ("mismatch", "damaged") for c in checks):
+            rc = 1
     if args.json:
-        print(json.dumps(info, indent=2, default=str))
-    else:
-        print(f"store {info['db']} — schema version {info['schema_version']}")
-        for source, conds in info["simulations"].items():
-            for cond, devs in conds.items():
-                print(f"  {source:10s} {cond:7s} " + "  ".join(f"{d}={n}" for d, n in devs.items()))
-        for source, prov in info["provenance"].items():
-            print(f"  provenance[{source}]: " + ", ".join(f"{k}={v}" for k, v in prov.items() if k != "solver_options"))
-    return 0
+        print(jsonout.dumps(info, indent=2))
+        return rc
+    print(f"store {info['db']} — schema version {info['schema_version']}")
+    if info.get("being_rebuilt_by"):
+        print(f"  being rebuilt by {info['being_rebuilt_by']} (this is the previous, complete version)")
+    for source, conds in info["simulations"].items():
+        for cond, devs in conds.items():
+            print(f"  {source:10s} {cond:7s} " + "  ".join(f"{d}={n}" for d, n in devs.items()))
+    for source, prov in info["provenance"].items():
+        print(f"  provenance[{source}]: " + ", ".join(f"{k}={v}" for k, v in prov.items()
+                                                      if k not in ("solver_options", "content_checksum")))
+    for c in info.get("check", ()):
+        print(f"  check {c['source']:10s} {c['status'].upper()}: {c['detail']}")
+    return rc
 
 
 def register(sub) -> None:
     p = sub.add_parser("db", help="store utilities")
     dsub = p.add_subparsers(dest="db_command", metavar="SUBCOMMAND")
-    q = dsub.add_parser("info", help="schema version, counts per source/condition/device, provenance")
+    q = dsub.add_parser("info", help="schema version, counts per source/condition/device, provenance",
+                        description="Exit 0; with --check, 1 when a source's content differs from the "
+                                    "checksum recorded when it was written (docs/store.md).")
     q.add_argument("--db", type=Path, help="store file (default $EXOPARETO_DB or ./exopareto.duckdb)")
+    q.add_argument("--check", action="store_true",
+                   help="read every row and verify each source's content checksum (flipped bytes, edits)")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_db_info)
+    p.set_defaults(func=lambda args: (p.print_help(), 1)[1])

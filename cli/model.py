@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
+
+from . import jsonout
 
 
 def register(subparsers) -> None:
@@ -61,7 +62,7 @@ def run_info(args) -> int:
 
     info = get_model(args.variant).info()
     if args.json:
-        print(json.dumps(info, indent=2))
+        print(jsonout.dumps(info, indent=2))
     else:
         print(format_table(info))
     return 0

@@ -31,6 +31,32 @@ def solver_options(args):
     return opts
 
 
+def add_force_option(p: argparse.ArgumentParser) -> None:
+    """``--force``: replace a target store that is not a readable exopareto store of this schema."""
+    p.add_argument("--force", action="store_true",
+                   help="replace the --db file even if it is not a readable exopareto store of this schema "
+                        "(another schema version, a foreign or damaged DuckDB file); its content is lost "
+                        "and the command says what it destroys. Never replaces a directory or a file "
+                        "another program holds open.")
+
+
+def check_target_store(db, force: bool) -> None:
+    """Refuse (StoreError) a target store that may not be written; warn what --force destroys.
+
+    Run before any work starts, so a refusal costs nothing (the writer checks again under its
+    lock before writing).
+    """
+    import sys
+
+    from exopareto.store import check_writable, force_destroys
+
+    st = check_writable(db, force=force)
+    lost = force_destroys(st) if force else None
+    if lost:
+        print(f"warning: --force: {db} holds {lost}; it will be replaced and that content lost",
+              file=sys.stderr)
+
+
 def add_solver_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", type=Path, help="study data folder (default $EXOPARETO_DATA or ../shared/datasets/bonab2021)")
     p.add_argument("--variant", help="muscle model variant (see `solver model info`)")

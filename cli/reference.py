@@ -6,7 +6,9 @@ Thin: parses flags and calls :func:`exopareto.solver.reference_import.import_ref
 from __future__ import annotations
 
 import argparse
-import json
+
+from . import jsonout
+from .options import add_force_option, check_target_store
 
 
 def _cmd_import(args: argparse.Namespace) -> int:
@@ -14,9 +16,10 @@ def _cmd_import(args: argparse.Namespace) -> int:
     from exopareto.store import default_db_path
 
     db = args.db or default_db_path()
-    s = import_reference(args.data, db, cross_check=not args.no_cross_check)
+    check_target_store(db, args.force)
+    s = import_reference(args.data, db, cross_check=not args.no_cross_check, force=args.force)
     if args.json:
-        print(json.dumps(s, indent=2))
+        print(jsonout.dumps(s, indent=2))
         return 0
     print(f"imported {s['simulations']} simulations into {s['db']} (source '{s['source']}')")
     print(f"grid.csv SHA-256 {s['checksum_sha256']}; {s['cross_checked_source_files']} blocks "
@@ -45,4 +48,5 @@ def register(subparsers) -> None:
     p.add_argument("--no-cross-check", action="store_true",
                    help="skip the comparison with the verbatim source files")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_force_option(p)
     p.set_defaults(func=_cmd_import)

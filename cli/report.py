@@ -9,7 +9,8 @@ Thin: the settings flags are generated from the calculator's parameter table
 from __future__ import annotations
 
 import argparse
-import json
+
+from . import jsonout
 
 from exopareto.calculator.parameters import PARAMETERS, Parameter, parameter
 from exopareto.calculator.report import DEFAULT_DESIGNS
@@ -73,7 +74,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     rep = build_report(grid, base, eta_max=args.eta, conditions=conds,
                        designs=args.design or DEFAULT_DESIGNS)
     if args.json:
-        print(json.dumps(rep, indent=2, default=str))
+        print(jsonout.dumps(rep, indent=2))
     else:
         print(format_report(rep))
     return 0

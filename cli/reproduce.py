@@ -6,7 +6,8 @@ Thin: reads the grid of one source and calls :func:`exopareto.calculator.study.r
 from __future__ import annotations
 
 import argparse
-import json
+
+from . import jsonout
 
 SOURCES = ("reference", "exopareto")
 
@@ -91,7 +92,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     params = StudyParameters.from_settings(settings, preset=label)
     grid = load_grid(args.db or default_db_path(), args.source)
     rep = reproduce(grid, params)
-    print(json.dumps(rep, indent=2) if args.json else format_text(rep))
+    print(jsonout.dumps(rep, indent=2) if args.json else format_text(rep))
     return 0
 
 

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
 from pathlib import Path
 
+from . import jsonout
 from .options import UNITS, add_solver_options, solver_options
 
 
@@ -78,7 +77,7 @@ def _print(res, args, opts, timings: dict | None = None) -> int:
     if getattr(res, "reaction_n", None) is not None:
         out["joint_reaction_peaks"] = reaction_peaks_report(res)
     if args.json:
-        print(json.dumps(out, indent=2, default=lambda v: None if isinstance(v, float) and math.isnan(v) else v))
+        print(jsonout.dumps(out, indent=2))
     else:
         peaks = out.pop("joint_reaction_peaks", None)
         for k, v in out.items():

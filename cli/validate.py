@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
 from pathlib import Path
+
+from . import jsonout
 
 #: Keys printed by ``--json`` (the public contract of issue 13); ``--details`` adds ``details``.
 PUBLIC_KEYS = ("muscles", "joint_moment_rms_nm", "metabolic_w_per_kg", "time_s")
@@ -19,7 +19,7 @@ def cmd_validate_opensim(args) -> int:
     if args.details:
         out["details"] = res["details"]
     if args.json:
-        print(json.dumps(out, indent=2, default=lambda v: None if isinstance(v, float) and math.isnan(v) else v))
+        print(jsonout.dumps(out, indent=2))
         return 0
     print(f"{'muscle':14s} {'RMS':>8s} {'max|Δ|':>8s} {'r':>8s}   (activation, exopareto − OpenSim SO)")
     for name, s in out["muscles"].items():

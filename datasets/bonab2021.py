@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from . import smoothing
+from . import plausibility, smoothing
 from .errors import DataError, read_text
 from .trial import CONDITIONS, Trial
 
@@ -46,7 +46,7 @@ MOMENT_ABS_MAX_NM = 1000.0
 #: Trials whose gait-event times the data README declares unusable (toe-off is estimated).
 UNUSABLE_EVENTS = frozenset((("10", t, "loaded") for t in TRIALS))
 #: Range a toe-off computed from usable events must fall in (% of the cycle), else DataError.
-TOE_OFF_PLAUSIBLE_PCT = (50.0, 75.0)
+TOE_OFF_PLAUSIBLE_PCT = plausibility.TOE_OFF_PLAUSIBLE_PCT
 
 TRIALS_CSV = "trials.csv"
 TRIAL_COLUMNS = (
@@ -184,16 +184,12 @@ def load_trial_table(data_dir: str | os.PathLike | None = None) -> pl.DataFrame:
                             file=fname, field="subject_id", row=r)
         seen[key] = r
         for mcol in ("body_mass_kg", "mass_in_source_kg"):
-            if data[mcol][i] <= 0:
-                raise DataError(f"mass must be > 0 kg, got {data[mcol][i]}", file=fname,
-                                field=mcol, row=r)
+            plausibility.check_body_mass(data[mcol][i], file=fname, field=mcol, row=r)
         if data["primary_leg"][i] not in ("right", "left"):
             raise DataError(f"primary_leg must be 'right' or 'left', got "
                             f"{data['primary_leg'][i]!r}", file=fname, field="primary_leg", row=r)
         dur = data["cycle_duration_s"][i]
-        if not 0.3 < dur < 3.0:
-            raise DataError(f"cycle duration must be 0.3–3 s, got {dur}", file=fname,
-                            field="cycle_duration_s", row=r)
+        plausibility.check_cycle_duration(dur, file=fname, field="cycle_duration_s", row=r)
         span = data["cycle_end_s"][i] - data["cycle_start_s"][i]
         if abs(span - dur) > 0.002:
             raise DataError(f"cycle_end_s − cycle_start_s = {span:.4f} s differs from "
@@ -336,6 +332,8 @@ def read_raw_csv(path: Path, *, joint: str, quantity: str) -> np.ndarray:
             raise DataError(f"{joint} angle {body[i, j]:g}° outside the physiological range "
                             f"{lo:g}…{hi:g}° (degrees expected)", file=fname,
                             field=_column_label(int(j)), row=int(i) + 1)
+        for j in range(body.shape[1]):   # radians in a degree file fit the range: check the span
+            plausibility.check_degrees_not_radians(body[:, j], joint, file=fname, field=_column_label(j))
     else:
         out = np.abs(body) > MOMENT_ABS_MAX_NM
         if out.any():
@@ -429,6 +427,13 @@ def load_trials(data_dir: str | os.PathLike | None = None, n_frames: int | None 
             notes.append(f"toe-off estimated ({r['toe_off_pct']:.2f} %): source events unusable; "
                          "subject's other-condition mean + mean condition shift of the others")
         files = [f"raw/{cond}_{jt}_{q}.csv" for jt in JOINTS for q in QUANTITIES]
+        for jt in JOINTS:   # moments consistent with the body mass (N·m, not N·m/kg or N·mm)
+            plausibility.check_moment_per_kg(raw[(cond, jt, "moment")][:, j], float(r["body_mass_kg"]), jt,
+                                             file=str(root / "raw" / f"{cond}_{jt}_moment.csv"),
+                                             field=_column_label(j))
+        plausibility.check_one_cycle(raw[(cond, "hip", "angle")][:, j], raw[(cond, "knee", "angle")][:, j],
+                                     file=str(root / "raw" / f"{cond}_hip_angle.csv"), field=_column_label(j),
+                                     window="the column")
         trials.append(Trial(
             subject_id=r["subject_id"], trial=int(r["trial"]), condition=cond,
             body_mass_kg=float(r["body_mass_kg"]), cycle_duration_s=float(dur),

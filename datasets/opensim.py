@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import smoothing
+from . import plausibility, smoothing
 from .errors import DataError, read_text
 from .trial import CONDITIONS, Trial
 
@@ -265,15 +265,16 @@ def trial_from_opensim(kinematics_path: str | os.PathLike, moments_path: str | o
         raise DataError("subject_id must be a non-empty string", field="subject_id")
     if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) or trial < 1:
         raise DataError(f"trial must be a positive integer, got {trial!r}", field="trial")
-    try:
-        mass = float(body_mass_kg)
-    except (TypeError, ValueError):
-        raise DataError(f"body mass must be a number, got {body_mass_kg!r}",
-                        field="body_mass_kg") from None
-    if not math.isfinite(mass) or mass <= 0:
-        raise DataError(f"body mass must be > 0 kg, got {body_mass_kg}", field="body_mass_kg")
-    if not (math.isfinite(start_s) and math.isfinite(end_s)) or end_s <= start_s:
+    mass = plausibility.check_body_mass(body_mass_kg, field="body_mass_kg")
+    for name, v in (("start_s", start_s), ("end_s", end_s)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
+            raise DataError(f"{name} must be a finite time in s, got {v!r}", field=name)
+    if end_s <= start_s:
         raise DataError(f"end_s ({end_s}) must be after start_s ({start_s})", field="end_s")
+    if toe_off_s is not None and (isinstance(toe_off_s, bool) or not math.isfinite(float(toe_off_s))):
+        raise DataError(f"toe_off_s must be a finite time in s, got {toe_off_s!r}", field="toe_off_s")
+    if toe_off_pct is not None and (isinstance(toe_off_pct, bool) or not math.isfinite(float(toe_off_pct))):
+        raise DataError(f"toe_off_pct must be a finite % of the cycle, got {toe_off_pct!r}", field="toe_off_pct")
     if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 10:
         raise ValueError(f"n_frames must be an integer ≥ 10, got {n_frames!r}")
     if toe_off_s is not None and toe_off_pct is not None:
@@ -311,12 +312,19 @@ def trial_from_opensim(kinematics_path: str | os.PathLike, moments_path: str | o
 
     n_fit = FIT_SAMPLES
     phase_fit = np.arange(n_fit + 1) / n_fit
+    cut = {key: _cut_cycle(kin if key.endswith("angle") else mom, labels[key], start_s, end_s, n_fit)
+           * (to_deg if key.endswith("angle") else 1.0) for key in labels}
+    window = f"the window [{start_s:g}, {end_s:g}] s"
+    plausibility.check_cycle_duration(end_s - start_s, field="end_s − start_s")
+    plausibility.check_one_cycle(cut["hip_angle"], cut["knee_angle"], file=kin.path, field=labels["hip_angle"],
+                                 window=window)
+    for key, joint in (("hip_angle", "hip"), ("knee_angle", "knee")):
+        plausibility.check_degrees_not_radians(cut[key], joint, file=kin.path, field=labels[key])
+    for key, joint in (("hip_moment", "hip"), ("knee_moment", "knee")):
+        plausibility.check_moment_per_kg(cut[key], mass, joint, file=mom.path, field=labels[key])
     cols = {}
     for key in labels:
-        st = kin if key.endswith("angle") else mom
-        y = _cut_cycle(st, labels[key], start_s, end_s, n_fit)
-        if key.endswith("angle"):
-            y = y * to_deg
+        y = cut[key]
         mismatch = y[-1] - y[0]
         cols[key] = (y - mismatch * phase_fit)[:-1]
         unit = "°" if key.endswith("angle") else " N·m"
@@ -335,12 +343,17 @@ def trial_from_opensim(kinematics_path: str | os.PathLike, moments_path: str | o
     notes.append(f"Fourier harmonics: angles {angle_harmonics}, moments {moment_harmonics}")
 
     estimated = False
+    lo, hi = plausibility.TOE_OFF_PLAUSIBLE_PCT
     if toe_off_s is not None:
         pct = float(((toe_off_s - start_s) % duration) / duration * 100.0)
+        if not lo <= pct <= hi:
+            raise DataError(f"toe-off at {toe_off_s:g} s is {pct:.1f} % into the cycle [{start_s:g}, {end_s:g}] s, "
+                            f"outside the {lo:g}–{hi:g} % of walking (check the event time and the leg)",
+                            field="toe_off_s")
     elif toe_off_pct is not None:
         pct = float(toe_off_pct)
-        if not 0.0 <= pct < 100.0:
-            raise DataError(f"toe_off_pct must be in [0, 100), got {toe_off_pct}",
+        if not lo <= pct <= hi:
+            raise DataError(f"toe_off_pct {toe_off_pct} is outside the {lo:g}–{hi:g} % of walking",
                             field="toe_off_pct")
     else:
         pct = estimate_toe_off_from_knee(out["knee_angle_rate"], 100.0 * phase)

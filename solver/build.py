@@ -15,6 +15,7 @@ store as it was. docs/solver.md "Scaling".
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -35,7 +36,7 @@ from exopareto.datasets import bonab2021
 from exopareto.datasets.trial import Trial
 
 from . import __version__, reactions
-from .grid import Configuration, standard_grid
+from .grid import MAX_SIMULATIONS, Configuration, check_grid_size, standard_grid
 from .simulate import (CONFIG_CHUNK, SolverOptions, TrialGeometry, TrialResults, muscle_parameters,
                        profile_indices, simulate_trial, trial_geometry)
 
@@ -306,6 +307,74 @@ def _pool_context():
     return mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
 
 
+# ---------------------------------------------------------------------------------------------
+# worker processes that never outlive the build
+
+
+_PR_SET_PDEATHSIG = 1   # <linux/prctl.h>
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Worker initializer: die with the parent, leave Ctrl-C/SIGTERM handling to the parent.
+
+    ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` makes the kernel kill this worker when the process that
+    forked it ends — however it ends (``kill -9`` included). If the parent died before the call,
+    exit at once. SIGINT is ignored (the parent handles it and terminates the pool); SIGTERM
+    keeps its default (terminate) so the parent can stop the workers.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: rely on the pool shutdown
+            pass
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+def make_process_pool(jobs: int):
+    """A process pool whose workers die with this process (:func:`_worker_init`)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=_pool_context(), initializer=_worker_init,
+                               initargs=(os.getpid(),))
+
+
+def terminate_pool(pool, timeout_s: float = 5.0) -> None:
+    """Stop a pool now: cancel queued work, SIGTERM the workers (SIGKILL if they linger), reap."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + timeout_s
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+
+
+@contextlib.contextmanager
+def worker_pool(jobs: int):
+    """:func:`make_process_pool` as a context manager; on any exception (Ctrl-C, SIGTERM, an
+    error) the workers are terminated at once instead of finishing their queued trials."""
+    pool = make_process_pool(jobs)
+    try:
+        yield pool
+    except BaseException:
+        terminate_pool(pool)
+        raise
+    else:
+        pool.shutdown(wait=True)
+
+
 def run_units_local(trials: list[Trial], configs: list[Configuration], options: SolverOptions,
                     units: list[WorkUnit], jobs: int = 1, window: int | None = None
                     ) -> Iterator[tuple[WorkUnit, TrialFrames]]:
@@ -316,11 +385,13 @@ def run_units_local(trials: list[Trial], configs: list[Configuration], options: 
         for u in units:
             yield u, solve_unit(trials[u.trial_index], configs[u.start:u.stop], options, u.first_key)
         return
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
 
     window = max(jobs, window or 2 * jobs)
     todo = iter(units)
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=_pool_context()) as pool:
+    # workers die with this process and are terminated at once when the stream is interrupted
+    # (Ctrl-C, SIGTERM, an error) or closed
+    with worker_pool(jobs) as pool:
         pending = {}
 
         def submit_next() -> bool:
@@ -461,7 +532,8 @@ def muscles_frame(options: SolverOptions) -> pl.DataFrame:
 def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_limits=None, jobs: int = 1,
              options: SolverOptions = SolverOptions(), progress=None, trial_filter=None,
              executor: str = "local", scheduler=None, unit_configs: int = UNIT_CONFIGS,
-             window: int | None = None, write_batch: int = WRITE_BATCH_SIMULATIONS) -> dict:
+             window: int | None = None, write_batch: int = WRITE_BATCH_SIMULATIONS,
+             force: bool = False, max_simulations: int | None = None) -> dict:
     """Run the grid and stream it into ``db_path`` (atomically). Returns a summary dict.
 
     ``executor``: 'local' (this process for ``jobs`` ≤ 1, else a process pool of ``jobs``) or
@@ -472,7 +544,23 @@ def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_l
     Summary times (s): ``load_s`` start-up (data, model), ``solve_s`` the streaming phase (solving
     and writing overlap), ``write_s`` the part of it the main process spent writing chunks,
     ``finish_s`` the final checkpoint and rename, ``total_s``.
+
+    Holds the store's writer lock from before the solve until the new store is in place, and
+    checks the target first (:func:`exopareto.store.check_writable`: an unreadable store is
+    refused unless ``force``; carried sources must pass their checksums), so a refusal or a
+    concurrent writer costs no solve time. A grid above ``max_simulations`` (default
+    :data:`~.grid.MAX_SIMULATIONS`) and limits above F_opt are refused before any work.
     """
+    with store.writer_lock(db_path):
+        store.check_writable(db_path, force=force, verify=True)
+        return _build_db(db_path, data_dir, extra_limits=extra_limits, jobs=jobs, options=options,
+                         progress=progress, trial_filter=trial_filter, executor=executor, scheduler=scheduler,
+                         unit_configs=unit_configs, window=window, write_batch=write_batch, force=force,
+                         max_simulations=max_simulations)
+
+
+def _build_db(db_path, data_dir, *, extra_limits, jobs, options, progress, trial_filter, executor, scheduler,
+              unit_configs, window, write_batch, force, max_simulations) -> dict:
     if executor not in EXECUTORS:
         raise ValueError(f"--executor {executor!r}: expected one of {', '.join(EXECUTORS)}")
     if executor == "dask" and scheduler is None:
@@ -482,7 +570,15 @@ def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_l
     trials = bonab2021.load_trials(data_dir, n_frames=options.n_frames)
     if trial_filter:
         trials = [t for t in trials if trial_filter(t)]
+        if not trials:
+            raise ValueError("the trial selection matches no trial of the data")
     checksum = bonab2021.data_checksum(data_dir)
+    # refuse what cannot run before any work: grid size, limits above F_opt (controls are ±1)
+    check_grid_size(extra_limits, len(trials), MAX_SIMULATIONS if max_simulations is None else max_simulations)
+    above = [v for v in (extra_limits or ()) if v > options.actuator_optimal_force_nm]
+    if above:
+        raise ValueError(f"--limits {max(above):g} N·m exceeds the actuator optimal force F_opt = "
+                         f"{options.actuator_optimal_force_nm:g} N·m (raise --fopt or lower the limits)")
     configs = standard_grid(extra_limits)
     muscles_df = muscles_frame(options)    # loads the model here: forked workers inherit it
     units = plan_units(len(trials), len(configs), unit_configs)
@@ -494,7 +590,8 @@ def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_l
         stream = run_units_dask(trials, configs, options, units, scheduler, window=window)
     status: Counter = Counter()
     t_write = 0.0
-    with store.atomic_store(db_path, replacing_source=SOURCE, memory_limit=WRITER_MEMORY_LIMIT) as con:
+    with contextlib.closing(stream), \
+            store.atomic_store(db_path, replacing_source=SOURCE, force=force, memory_limit=WRITER_MEMORY_LIMIT) as con:
         store.upsert_trials(con, trials_frame(trials))
         first_id = store.begin_source(con, SOURCE)
         done = 0
@@ -522,7 +619,10 @@ def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_l
                 progress(done, total, trials[unit.trial_index])
         if buffer:
             flush()
-        n = store.finish_source(con, SOURCE, muscles_df, provenance(data_dir, options, configs, checksum))
+        prov = provenance(data_dir, options, configs, checksum)
+        if trial_filter:
+            prov["trials_subset"] = json.dumps(sorted(f"{t.subject_id}/{t.trial}/{t.condition}" for t in trials))
+        n = store.finish_source(con, SOURCE, muscles_df, prov)
         t_solve = time.perf_counter() - t0 - t_load
     elapsed = time.perf_counter() - t0
     return {

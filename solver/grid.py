@@ -9,6 +9,7 @@ labelled by a capital letter for the hip (A=70 … E=30) and a lower-case letter
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +31,17 @@ class Configuration:
 
 
 UNASSISTED = Configuration("none", "unassisted")
+
+
+#: Default bound on the simulations of one build (``--max-simulations`` overrides it): the
+#: 2 N·m grid (30:70:2, 885 configurations × 42 trials = 37,170) fits; the 1 N·m grid (141,330,
+#: ≈ 8.5 GB store) needs the explicit override.
+MAX_SIMULATIONS = 100_000
+#: At most this many values in one --limits range (a sanity bound on the list itself; the grid
+#: size, its square per device, is bounded by MAX_SIMULATIONS).
+MAX_LIMIT_VALUES = 100_000
+#: Store bytes per simulation with profiles and activations (standard grid: 131 MB / 2,226).
+STORE_BYTES_PER_SIMULATION = 60_000
 
 
 def label_for(hip_limit_nm: float, knee_limit_nm: float) -> str:
@@ -60,11 +72,19 @@ def parse_limits(spec: str) -> list[float]:
             if len(parts) != 3 or parts[2] <= 0 or parts[1] < parts[0]:
                 raise ValueError
             start, stop, step = parts
+            if not all(np.isfinite(parts)):
+                raise ValueError
+            count = math.floor((stop - start) / step + 1e-6) + 1
+            if count > MAX_LIMIT_VALUES:
+                raise ValueError(f"--limits {spec!r}: {count:,} values; at most {MAX_LIMIT_VALUES:,} "
+                                 f"(every hip × knee pair is solved: {count:,}² pairs per device)")
             values = np.arange(start, stop + step * 1e-6, step)
             out = [float(round(v, 6)) for v in values]
         else:
             out = [float(p) for p in spec.split(",") if p.strip()]
-    except ValueError:
+    except ValueError as exc:
+        if str(exc).startswith("--limits"):
+            raise
         raise ValueError(f"--limits {spec!r}: expected 'start:stop:step' or a comma list of N·m values") from None
     if not out or any(v <= 0 or not np.isfinite(v) for v in out):
         raise ValueError(f"--limits {spec!r}: limits must be positive N·m values")
@@ -80,6 +100,29 @@ def device_configurations(device: str, limits_nm=STANDARD_LIMITS_NM, *, ideal: b
         for k in sorted(limits_nm, reverse=True):
             out.append(Configuration(device, label_for(h, k), float(h), float(k)))
     return out
+
+
+def grid_size(extra_limits_nm=None) -> int:
+    """Configurations per trial of :func:`standard_grid` (computed without building it)."""
+    n = len(set(STANDARD_LIMITS_NM) | {float(v) for v in (extra_limits_nm or ())})
+    return 1 + 2 * (1 + n * n)
+
+
+def check_grid_size(extra_limits_nm, n_trials: int, max_simulations: int = MAX_SIMULATIONS) -> int:
+    """Refuse (ValueError) a grid above ``max_simulations`` simulations, before any work starts.
+
+    Returns the number of simulations. The message gives the size, the estimated store size
+    (≈ 60 kB per simulation with profiles and muscle activations, measured on the standard
+    grid: 131 MB for 2,226) and the flag that overrides the limit.
+    """
+    per_trial = grid_size(extra_limits_nm)
+    total = per_trial * int(n_trials)
+    if total > max_simulations:
+        raise ValueError(f"--limits: the grid has {per_trial:,} configurations per trial × {n_trials} trials = "
+                         f"{total:,} simulations (store ≈ {total * STORE_BYTES_PER_SIMULATION / 1e9:.1f} GB), "
+                         f"above the limit of {max_simulations:,}; use a coarser --limits step, or allow it "
+                         f"with --max-simulations {total}")
+    return total
 
 
 def standard_grid(extra_limits_nm=None) -> list[Configuration]:

@@ -372,9 +372,11 @@ def opensim_provenance(model: OpenSimModel, otrials: list[OpenSimTrial], options
 
 def build_db_opensim(db_path, otrials: list[OpenSimTrial], *, extra_limits=None,
                      options: SolverOptions = SolverOptions(),
-                     specific_tension_pa: float = OPENSIM_SPECIFIC_TENSION_PA, progress=None) -> dict:
+                     specific_tension_pa: float = OPENSIM_SPECIFIC_TENSION_PA, progress=None,
+                     force: bool = False) -> dict:
     """The standard grid on each trial of an OpenSim model, written atomically into the store as
-    source ``exopareto`` (replacing that source, keeping others). Returns a summary dict."""
+    source ``exopareto`` (replacing that source, keeping others). Returns a summary dict.
+    ``force``: replace a target that is not a readable store (docs/store.md)."""
     import polars as pl
 
     from exopareto import store
@@ -402,7 +404,7 @@ def build_db_opensim(db_path, otrials: list[OpenSimTrial], *, extra_limits=None,
         "mass_fiber_length_m": params.mass_fiber_length_m, "mass_kg": params.mass_kg,
         "slow_twitch_fraction": params.slow_twitch_fraction, "crosses_hip": params.crosses_hip,
         "crosses_knee": params.crosses_knee})
-    with store.atomic_store(db_path, replacing_source=SOURCE) as con:
+    with store.atomic_store(db_path, replacing_source=SOURCE, force=force) as con:
         store.upsert_trials(con, trials_frame([ot.trial for ot in otrials]))
         n = store.replace_source(con, SOURCE, sims, prof, acts, muscles_df,
                                  opensim_provenance(model, otrials, options, configs, specific_tension_pa))

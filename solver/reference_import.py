@@ -13,7 +13,8 @@ from pathlib import Path
 REFERENCE_SOURCE = "reference"
 
 
-def import_reference(data_dir: str | Path | None, db_path: str | Path, cross_check: bool = True) -> dict:
+def import_reference(data_dir: str | Path | None, db_path: str | Path, cross_check: bool = True, *,
+                     force: bool = False) -> dict:
     """Import the reference grid into ``db_path``; return a summary dict (counts, not-run, checksum)."""
     import polars as pl
 
@@ -42,7 +43,7 @@ def import_reference(data_dir: str | Path | None, db_path: str | Path, cross_che
         "cross_checked_source_files": len(checked),
         "profiles": "none (the reference grid has scalars only)",
     }
-    with atomic_store(db_path) as con:
+    with atomic_store(db_path, replacing_source=REFERENCE_SOURCE, force=force) as con:
         upsert_trials(con, trials)
         n = replace_source(con, REFERENCE_SOURCE, sims.drop("condition_order", strict=False),
                            provenance=provenance)

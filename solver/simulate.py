@@ -62,6 +62,35 @@ class SolverOptions:
     #: Compute joint reaction forces (solver.reactions) for every simulation.
     joint_reactions: bool = True
 
+    #: command-line flag of each option (named in the error messages)
+    FLAGS = {"n_frames": "--frames", "actuator_optimal_force_nm": "--fopt", "reserve_optimal_force_nm": "--ropt",
+             "specific_tension_pa": "--specific-tension", "ideal_cost": "--ideal-cost", "mode": "--mode",
+             "variant": "--variant"}
+
+    def __post_init__(self) -> None:
+        """Refuse options that cannot give physical results (non-finite, non-positive, unknown)."""
+        import math
+
+        def where(name: str) -> str:
+            flag = self.FLAGS.get(name)
+            return f"{name} ({flag})" if flag else name
+
+        for name in ("actuator_optimal_force_nm", "reserve_optimal_force_nm", "specific_tension_pa",
+                     "reserve_warn_pct", "profile_step_pct"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{where(name)} must be a finite positive number, got {v!r}")
+        for name, lo, hi in (("min_activation", 0.0, 1.0), ("basal_w_per_kg", 0.0, 10.0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v < hi:
+                raise ValueError(f"{where(name)} must be a finite number in [{lo:g}, {hi:g}), got {v!r}")
+        if isinstance(self.n_frames, bool) or not isinstance(self.n_frames, int) or self.n_frames < 2:
+            raise ValueError(f"{where('n_frames')} must be an integer ≥ 2, got {self.n_frames!r}")
+        if self.ideal_cost not in ("joint", "control"):
+            raise ValueError(f"{where('ideal_cost')} must be 'joint' or 'control', got {self.ideal_cost!r}")
+        if self.mode not in ("static", "dynamic"):
+            raise ValueError(f"{where('mode')} must be 'static' or 'dynamic', got {self.mode!r}")
+
     def to_dict(self) -> dict:
         return asdict(self)
 

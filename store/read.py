@@ -7,43 +7,91 @@ bookkeeping (trials' toe-off, provenance), so callers never touch base tables.
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import duckdb
 import polars as pl
 
-from .schema import SCHEMA_VERSION, StoreError, read_schema_version
+from .schema import SCHEMA_VERSION, StoreError
 
 
 def open_read_only(db_path: Path | str) -> duckdb.DuckDBPyConnection:
-    """Open an existing store for reading, checking that it exists and has this schema version."""
+    """Open an existing store for reading, checking that it is a readable store of this schema.
+
+    Raises :class:`StoreError` with one line naming the path and the problem (missing, a
+    directory, empty, not DuckDB, damaged, open in another program, foreign, another schema).
+    """
+    from .integrity import inspect_store
+
     p = Path(db_path)
-    if not p.exists():
+    con = _fast_open(p)
+    if con is not None:
+        return con
+    st = inspect_store(p)
+    if st.kind == "missing":
         raise StoreError(f"store {p} does not exist; build it with `solver build-db --db {p}` "
                          f"or import the reference grid with `solver import-reference --db {p}`")
-    version = read_schema_version(p)
-    if version is None:
+    if st.kind in ("other_schema", "bad_schema_version"):
+        raise StoreError(f"{st.problem()}; rebuild it with `solver build-db --db {p} --force` "
+                         "(replaces it)")
+    if st.kind in ("blank", "foreign"):
         raise StoreError(f"store {p} has no exopareto schema (empty or not an exopareto store)")
-    if version != SCHEMA_VERSION:
-        raise StoreError(f"store {p} has schema version {version}, this exopareto reads version "
-                         f"{SCHEMA_VERSION}; rebuild it with `solver build-db --db {p}`")
-    return duckdb.connect(str(p), read_only=True)
+    if st.kind != "ok":
+        raise StoreError(st.problem())
+    try:
+        return duckdb.connect(str(p), read_only=True)
+    except duckdb.Error as exc:
+        raise StoreError(f"store {p} cannot be opened: {_first_line(exc)}") from None
+
+
+def _fast_open(p: Path) -> duckdb.DuckDBPyConnection | None:
+    """A read-only connection when ``p`` is plainly a store of this schema, else None (the
+    caller then classifies the problem with :func:`~.integrity.inspect_store`)."""
+    if not p.is_file():
+        return None
+    try:
+        con = duckdb.connect(str(p), read_only=True)
+    except (duckdb.Error, OSError):
+        return None
+    try:
+        rows = con.execute("SELECT value FROM schema_info WHERE key = 'schema_version'").fetchall()
+        if rows and str(rows[0][0]).strip() == str(SCHEMA_VERSION):
+            return con
+    except duckdb.Error:
+        pass
+    con.close()
+    return None
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
+@contextlib.contextmanager
+def reading(db_path: Path | str) -> Iterator[duckdb.DuckDBPyConnection]:
+    """A read-only connection to a checked store; DuckDB errors become one-line StoreErrors."""
+    con = open_read_only(db_path)
+    try:
+        yield con
+    except duckdb.Error as exc:
+        raise StoreError(f"store {db_path} cannot be read (damaged?): {_first_line(exc)}") from None
+    finally:
+        con.close()
 
 
 def store_info(db_path: Path | str) -> dict:
     """Schema version, counts per source/condition/device and provenance, as a JSON-able dict."""
-    con = open_read_only(db_path)
-    try:
+    with reading(db_path) as con:
         counts = con.execute(
             "SELECT source, condition, device, count(*) FROM simulations "
             "GROUP BY ALL ORDER BY ALL").fetchall()
         prov = con.execute("SELECT source, key, value FROM provenance ORDER BY ALL").fetchall()
         n_prof = con.execute("SELECT count(*) FROM profiles").fetchall()[0][0]
         n_act = con.execute("SELECT count(*) FROM muscle_activations").fetchall()[0][0]
-    finally:
-        con.close()
     out: dict = {"db": str(db_path), "schema_version": SCHEMA_VERSION, "simulations": {},
                  "profile_rows": n_prof, "muscle_activation_rows": n_act, "provenance": {}}
     for source, cond, dev, n in counts:
@@ -63,11 +111,8 @@ def _frame(con: duckdb.DuckDBPyConnection, sql: str, params: list | None = None)
 
 def list_sources(db_path: Path | str) -> list[str]:
     """Sources present in a store (``v_simulations.source``), sorted."""
-    con = open_read_only(db_path)
-    try:
+    with reading(db_path) as con:
         return [r[0] for r in con.execute("SELECT DISTINCT source FROM v_simulations ORDER BY 1").fetchall()]
-    finally:
-        con.close()
 
 
 def read_simulations(db_path: Path | str, source: str, columns: Sequence[str]) -> pl.DataFrame:
@@ -75,27 +120,21 @@ def read_simulations(db_path: Path | str, source: str, columns: Sequence[str]) -
 
     Raises :class:`ValueError` naming the sources present when ``source`` has no simulations.
     """
-    con = open_read_only(db_path)
-    try:
+    with reading(db_path) as con:
         sims = _frame(con, f"SELECT {', '.join(columns)} FROM v_simulations WHERE source = ?", [source])
         if sims.height == 0:
             have = [r[0] for r in con.execute("SELECT DISTINCT source FROM v_simulations ORDER BY 1").fetchall()]
             raise ValueError(f"source: {source!r} has no simulations in store {db_path} "
                              f"(sources present: {have or 'none'})")
         return sims
-    finally:
-        con.close()
 
 
 def source_summary(db_path: Path | str, source: str) -> tuple[bool, dict[str, str]]:
     """Whether ``source`` has gait-cycle profiles in ``v_profiles``, and its provenance (key → text)."""
-    con = open_read_only(db_path)
-    try:
+    with reading(db_path) as con:
         n_prof = con.execute("SELECT count(*) FROM (SELECT 1 FROM v_profiles WHERE source = ? LIMIT 1)",
-                             [source]).fetchone()[0]
+                             [source]).fetchall()[0][0]
         prov = dict(con.execute("SELECT key, value FROM provenance WHERE source = ?", [source]).fetchall())
-    finally:
-        con.close()
     return n_prof > 0, prov
 
 
@@ -103,14 +142,33 @@ def read_profiles(db_path: Path | str, source: str, condition: str, device: str,
                   quantities: Sequence[str]) -> pl.DataFrame:
     """``v_profiles`` rows of one design (all trials), the given quantity columns and the trial's
     toe-off (``toe_off_pct``, % gait cycle), ordered by subject, trial and gait %."""
-    con = open_read_only(db_path)
-    try:
+    with reading(db_path) as con:
         sql = (f"SELECT p.subject_id, p.trial, p.gait_pct, {', '.join('p.' + q for q in quantities)}, "
                "t.toe_off_pct FROM v_profiles p LEFT JOIN trials t ON t.subject_id = p.subject_id "
                "AND t.trial = p.trial AND t.condition = p.condition "
                "WHERE p.source = ? AND p.condition = ? AND p.device = ? AND p.label = ? "
                "ORDER BY p.subject_id, p.trial, p.gait_pct")
         return _frame(con, sql, [source, condition, device, label])
+
+
+def verify_checksums(db_path: Path | str) -> list[dict]:
+    """Verify the content checksum of every source and of the shared tables (docs/store.md).
+
+    One dict per source plus one for ``'(shared tables)'``: ``{'source', 'status', 'detail'}``
+    with status 'ok' | 'mismatch' | 'missing' | 'unverifiable' | 'damaged'
+    (:func:`exopareto.store.integrity.verify_source`). Raises :class:`StoreError` when the store
+    cannot be opened or its tables cannot be listed.
+    """
+    from .integrity import verify_shared, verify_source
+
+    con = open_read_only(db_path)
+    try:
+        try:
+            sources = [r[0] for r in con.execute(
+                "SELECT source FROM simulations UNION SELECT source FROM provenance ORDER BY 1").fetchall()]
+        except duckdb.Error as exc:
+            raise StoreError(f"store {db_path} is damaged: DuckDB cannot read it: {_first_line(exc)}") from None
+        return [verify_source(con, s) for s in sources] + [verify_shared(con)]
     finally:
         con.close()
 

@@ -60,13 +60,33 @@ def init_schema(con: duckdb.DuckDBPyConnection) -> None:
 
 
 def read_schema_version(db_path: Path | str) -> int | None:
-    """Schema version recorded in a store file, or None if it has none (empty / foreign file)."""
-    con = duckdb.connect(str(db_path), read_only=True)
+    """Schema version recorded in a store file, or None if it has none (empty / foreign file).
+
+    Raises :class:`StoreError` (one line naming the path) when the file cannot be opened as a
+    DuckDB database or its ``schema_version`` is not an integer.
+    """
+    try:
+        con = duckdb.connect(str(db_path), read_only=True)
+    except duckdb.Error as exc:
+        raise StoreError(f"store {db_path} cannot be opened: {_first_line(exc)}") from None
     try:
         tables = {r[0] for r in con.execute("SELECT table_name FROM information_schema.tables").fetchall()}
         if "schema_info" not in tables:
             return None
         rows = con.execute("SELECT value FROM schema_info WHERE key = 'schema_version'").fetchall()
-        return int(rows[0][0]) if rows else None
+        if not rows:
+            return None
+        try:
+            return int(str(rows[0][0]).strip())
+        except ValueError:
+            raise StoreError(f"store {db_path} has a schema_version that is not an integer: "
+                             f"{rows[0][0]!r}") from None
+    except duckdb.Error as exc:
+        raise StoreError(f"store {db_path} cannot be read: {_first_line(exc)}") from None
     finally:
         con.close()
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__

@@ -2,10 +2,13 @@
 
 :func:`atomic_store` works on a temporary copy of the store and renames it into place only when
 the whole update succeeded, so an interrupted or failed run leaves the previous store untouched,
-and rows of other sources (e.g. an imported reference grid) are carried over.
+and rows of other sources (e.g. an imported reference grid) are carried over, as are the user's
+own tables and views beside the exopareto schema.
 
-While an update runs, a marker file ``<db>.building`` (holding the writer's PID) exists beside
-the store; readers such as the app use :func:`is_being_rebuilt` to say so.
+Every writer holds the store's OS-level writer lock (:mod:`.lock`) for the whole update; the
+target is checked first (:func:`.integrity.check_writable`): what cannot be read is never
+replaced unless ``force``. Each written source gets a content checksum; the checksums of carried
+sources are verified on the way (a damaged source is not silently propagated).
 """
 
 from __future__ import annotations
@@ -20,43 +23,26 @@ from typing import Iterator, Mapping
 import duckdb
 import polars as pl
 
-from .schema import SCHEMA_VERSION, init_schema, read_schema_version
+from .integrity import (CHECKSUM_KEY, SHARED, SHARED_CHECKSUM_KEY, check_writable, copy_user_objects, record_checksum,
+                        record_shared_checksum, verify_shared, verify_source)
+from .lock import is_being_rebuilt, lock_path, tmp_path, writer_lock  # noqa: F401 (re-exported)
+from .schema import StoreError, init_schema
 
 SIM_TABLES = ("profiles", "muscle_activations", "reaction_profiles", "reaction_peaks")
 
 
 def building_marker(db_path: Path | str) -> Path:
-    p = Path(db_path)
-    return p.with_name(p.name + ".building")
-
-
-def is_being_rebuilt(db_path: Path | str) -> bool:
-    """True while another process is writing an update of this store."""
-    marker = building_marker(db_path)
-    if not marker.exists():
-        return False
-    try:
-        pid = int(marker.read_text().strip() or "0")
-    except (OSError, ValueError):
-        return True
-    if pid <= 0:
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False  # stale marker of a dead writer
-    except PermissionError:
-        return True
-    return True
+    """The file whose lock says a store is being rebuilt (kept name; now the lock file)."""
+    return lock_path(db_path)
 
 
 #: Tables whose rows belong to a source, and how to select the rows of other sources.
 _SOURCE_FILTERS = {
     "simulations": "source <> $src",
-    "profiles": "sim_id IN (SELECT sim_id FROM prev.simulations WHERE source <> $src)",
-    "muscle_activations": "sim_id IN (SELECT sim_id FROM prev.simulations WHERE source <> $src)",
-    "reaction_profiles": "sim_id IN (SELECT sim_id FROM prev.simulations WHERE source <> $src)",
-    "reaction_peaks": "sim_id IN (SELECT sim_id FROM prev.simulations WHERE source <> $src)",
+    "profiles": "sim_id IN (SELECT sim_id FROM _exopareto_prev.simulations WHERE source <> $src)",
+    "muscle_activations": "sim_id IN (SELECT sim_id FROM _exopareto_prev.simulations WHERE source <> $src)",
+    "reaction_profiles": "sim_id IN (SELECT sim_id FROM _exopareto_prev.simulations WHERE source <> $src)",
+    "reaction_peaks": "sim_id IN (SELECT sim_id FROM _exopareto_prev.simulations WHERE source <> $src)",
     "muscles": "source <> $src",
     "provenance": "source <> $src",
 }
@@ -65,29 +51,51 @@ _SHARED_TABLES = ("subjects", "trials", "configurations")
 
 def _copy_previous(con: duckdb.DuckDBPyConnection, previous: Path, skip_source: str | None) -> None:
     """Copy the rows of a previous store into a fresh one, leaving out ``skip_source``'s rows."""
-    con.execute(f"ATTACH '{previous}' AS prev (READ_ONLY)").fetchall()
+    # a distinctive alias: DuckDB names the new file's own catalog after its file name (a store
+    # called prev.duckdb must not collide); quotes in the path are escaped
+    path_sql = str(previous).replace("'", "''")
+    con.execute(f"ATTACH '{path_sql}' AS _exopareto_prev (READ_ONLY)").fetchall()
     try:
         for table in _SHARED_TABLES:
-            con.execute(f"INSERT INTO {table} BY NAME SELECT * FROM prev.{table}").fetchall()
+            con.execute(f"INSERT INTO {table} BY NAME SELECT * FROM _exopareto_prev.{table}").fetchall()
         for table, where in _SOURCE_FILTERS.items():
             cond = where.replace("$src", "?") if skip_source is not None else "TRUE"
             params = [skip_source] if skip_source is not None else []
-            con.execute(f"INSERT INTO {table} BY NAME SELECT * FROM prev.{table} WHERE {cond}", params).fetchall()
+            con.execute(f"INSERT INTO {table} BY NAME SELECT * FROM _exopareto_prev.{table} WHERE {cond}", params).fetchall()
+        # the shared tables' recorded checksum, to verify the copy against (re-recorded at the end)
+        con.execute("INSERT OR REPLACE INTO schema_info SELECT * FROM _exopareto_prev.schema_info "
+                    "WHERE key = ?", [SHARED_CHECKSUM_KEY]).fetchall()
+        copy_user_objects(con, "_exopareto_prev")
     finally:
-        con.execute("DETACH prev").fetchall()
+        con.execute("DETACH _exopareto_prev").fetchall()
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
+def _remove(*paths: Path) -> None:
+    for f in paths:
+        with contextlib.suppress(FileNotFoundError):
+            f.unlink()
 
 
 @contextlib.contextmanager
 def atomic_store(db_path: Path | str, replacing_source: str | None = None, *,
-                 memory_limit: str | None = None,
+                 force: bool = False, memory_limit: str | None = None,
                  threads: int | None = None) -> Iterator[duckdb.DuckDBPyConnection]:
     """Open a fresh temporary store for writing; rename it into place on success.
 
-    If the store exists with the current schema version, its rows are copied into the new file
-    first — all of them, or all but those of ``replacing_source`` (the source about to be
-    rewritten, so the new file carries no dead rows). A store of another schema version is not
-    copied (the old file is replaced only on success). On any exception the temporary file is
-    removed and the existing store is left exactly as it was.
+    Holds the writer lock of ``db_path`` throughout (re-entrant: a caller may already hold it,
+    e.g. ``build_db`` for the whole solve). The existing file is checked with
+    :func:`check_writable`: a readable store of this schema has its rows copied into the new
+    file first — all of them, or all but those of ``replacing_source`` (the source about to be
+    rewritten) — with its user tables and views; anything unreadable is refused with
+    :class:`StoreError` unless ``force`` (then it is replaced and its content is lost). Carried
+    sources must match their content checksums (else refused unless ``force``); every source
+    without a valid checksum afterwards (the ones written here) gets one recorded. On any
+    exception the temporary file is removed and the existing store is left exactly as it was.
 
     ``memory_limit`` (DuckDB's setting, e.g. ``'512MB'``) and ``threads`` bound the writer's own
     buffer pool and threads: a streaming writer (:func:`append_simulations` chunk after chunk)
@@ -95,43 +103,94 @@ def atomic_store(db_path: Path | str, replacing_source: str | None = None, *,
     the temporary file).
     """
     final = Path(db_path)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
-    marker = building_marker(final)
-    for leftover in (tmp, tmp.with_name(tmp.name + ".wal")):
-        if leftover.exists():
-            leftover.unlink()
-    marker.write_text(str(os.getpid()))
-    try:
-        version = None
-        if final.exists():
-            try:
-                version = read_schema_version(final)
-            except duckdb.Error:
-                version = None
-        config = {}
-        if memory_limit is not None:
-            config["memory_limit"] = str(memory_limit)
-        if threads is not None:
-            config["threads"] = int(threads)
-        con = duckdb.connect(str(tmp), config=config)
+    if not final.parent.exists():
         try:
-            init_schema(con)
-            if version == SCHEMA_VERSION:
-                _copy_previous(con, final.resolve(), replacing_source)
-            yield con
-            con.execute("CHECKPOINT").fetchall()
+            final.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StoreError(f"store {final}: cannot create folder {final.parent}: {exc.strerror or exc}") from None
+    with writer_lock(final):
+        status = check_writable(final, force=force)
+        tmp = tmp_path(final)
+        wal = tmp.with_name(tmp.name + ".wal")
+        _remove(tmp, wal)
+        try:
+            config = {}
+            if memory_limit is not None:
+                config["memory_limit"] = str(memory_limit)
+            if threads is not None:
+                config["threads"] = int(threads)
+            try:
+                con = duckdb.connect(str(tmp), config=config)
+            except duckdb.Error as exc:
+                raise StoreError(f"store {final}: cannot create {tmp.name}: {_first_line(exc)}") from None
+            try:
+                init_schema(con)
+                carried: dict[str, str] = {}
+                if status.readable:
+                    carried = _carry_over(con, final, replacing_source, force)
+                yield con
+                _record_checksums(con, carried)
+                con.execute("CHECKPOINT").fetchall()
+            finally:
+                con.close()
+            os.replace(tmp, final)
+            # a write-ahead log left by an unclean close of the *previous* file: its content was
+            # replayed into the copy above (DuckDB replays it on a read-only open); it must not be
+            # replayed onto the new file
+            _remove(final.with_name(final.name + ".wal"))
+            _fsync_dir(final.parent)
+        except BaseException:
+            _remove(tmp, wal)
+            raise
+
+
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
         finally:
-            con.close()
-        os.replace(tmp, final)
-    except BaseException:
-        for leftover in (tmp, tmp.with_name(tmp.name + ".wal")):
-            if leftover.exists():
-                leftover.unlink()
-        raise
-    finally:
-        if marker.exists():
-            marker.unlink()
+            os.close(fd)
+
+
+def _carry_over(con: duckdb.DuckDBPyConnection, previous: Path, skip_source: str | None,
+                force: bool) -> dict[str, str]:
+    """Copy the previous store's rows (but ``skip_source``'s) and user objects; verify checksums.
+
+    Returns the carried sources' checksum status. Raises StoreError when the previous store cannot be read
+    completely or a carried source fails its checksum (unless ``force``).
+    """
+    try:
+        _copy_previous(con, previous.resolve(), skip_source)
+    except duckdb.Error as exc:
+        raise StoreError(f"store {previous} cannot be read completely (damaged? DuckDB: "
+                         f"{_first_line(exc)}); refusing to replace it (nothing was written). "
+                         "`solver db info --check` says more; --force replaces it and destroys it.") from None
+    sources = [r[0] for r in con.execute(
+        "SELECT DISTINCT source FROM provenance UNION SELECT DISTINCT source FROM simulations").fetchall()]
+    carried = {}
+    for res in [verify_source(con, src) for src in sources] + [verify_shared(con)]:
+        src = res["source"]
+        carried[src] = res["status"]
+        if res["status"] in ("mismatch", "damaged") and not force:
+            what = src if src == SHARED else f"source '{src}'"
+            raise StoreError(f"store {previous}: {what} {res['detail']}; refusing to carry damaged "
+                             "rows into a new store (nothing was written). Rewrite that source, or add "
+                             "--force to carry it as it is (it keeps failing `solver db info --check`).")
+    return carried
+
+
+def _record_checksums(con: duckdb.DuckDBPyConnection, carried: dict[str, str]) -> None:
+    """Record a checksum for every source that has none or whose rows were (re)written here."""
+    sources = [r[0] for r in con.execute(
+        "SELECT DISTINCT source FROM simulations UNION SELECT DISTINCT source FROM provenance").fetchall()]
+    for src in sources:
+        has = con.execute("SELECT count(*) FROM provenance WHERE source = ? AND key = ?",
+                          [src, CHECKSUM_KEY]).fetchall()[0][0]
+        if has and carried.get(src) in ("ok", "mismatch", "damaged"):
+            continue   # carried unchanged and verified (a forced damaged source keeps its old checksum)
+        record_checksum(con, src)
+    record_shared_checksum(con)   # shared tables: always re-recorded (every writer upserts them)
 
 
 def _insert(con: duckdb.DuckDBPyConnection, table: str, df: pl.DataFrame | None) -> None:

@@ -330,15 +330,15 @@ async def test_store_problem_opens_message_screen(tmp_path, kind, make):
 
 async def test_store_being_rebuilt_then_opens(tmp_path):
     db = build_synthetic_store(tmp_path / "store.duckdb")
-    marker = store.building_marker(db)
-    marker.write_text(str(os.getpid()))  # a live writer (this process)
+    lock = store.writer_lock(db)         # a live writer (this process) holds the writer lock
+    lock.__enter__()
     app = ExoParetoApp(db)
     async with app.run_test(size=SIZE) as pilot:
         await settle(pilot)
         assert isinstance(app.screen, StoreErrorScreen)
         assert app.screen.problem.kind == "rebuilding"
         assert "being rebuilt" in str(app.screen.query_one("#store-error-title").render())
-        marker.unlink()  # the writer finished
+        lock.__exit__(None, None, None)  # the writer finished
         await pilot.press("r")
         await settle(pilot)
         assert isinstance(app.screen, MainScreen)

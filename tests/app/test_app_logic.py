@@ -39,7 +39,9 @@ def test_check_store_kinds(tmp_path, synthetic_db):
     con.execute("CREATE TABLE foo (x INTEGER)")
     con.close()
     p = store_check.check_store(other)
-    assert p.kind == "no_schema" and f"solver build-db --db {other}" in p.commands
+    # writers refuse to replace the user's table foo without --force, so the commands shown carry it
+    assert p.kind == "no_schema" and f"solver build-db --db {other} --force" in p.commands
+    assert "foo (0 rows)" in p.detail
 
 
 # ---------------------------------------------------------------- --set

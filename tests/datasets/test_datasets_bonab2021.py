@@ -387,7 +387,7 @@ def test_negative_mass(tmp_path):
     root = copy_data(tmp_path)
     edit_cell(root / "trials.csv", 2, 5, "-1")      # 05/1 noload body_mass_kg
     msg = load_error(root)
-    assert "trials.csv" in msg and "body_mass_kg" in msg and "row 2" in msg and "> 0" in msg
+    assert "trials.csv" in msg and "body_mass_kg" in msg and "row 2" in msg and "human range" in msg
     with pytest.raises(DataError, match="row 2"):
         bonab2021.load_trial_table(root)
 
