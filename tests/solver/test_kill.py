@@ -89,7 +89,7 @@ def test_killed_during_the_solve(previous, data_dir, sig):
         assert _leftovers(previous) == []
     else:
         assert rc == -signal.SIGKILL
-        assert all(n.endswith(".lock") for n in _leftovers(previous))   # no temp file yet, lock released
+        _dead_build_files_removed_by_the_next_writer(previous, proc.pid, data_dir)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
@@ -108,17 +108,25 @@ def test_killed_during_the_write(previous, data_dir, sig):
         assert _leftovers(previous) == []
     else:
         assert rc == -signal.SIGKILL
-        # a dead build's files stay until the next writer, which removes them
-        from exopareto import store
-        from exopareto.store.integrity import inspect_store
+        _dead_build_files_removed_by_the_next_writer(previous, proc.pid, data_dir)
 
-        assert not store.is_being_rebuilt(previous)           # no stale "being rebuilt"
-        assert inspect_store(previous).kind == "ok"
-        r = subprocess.run([sys.executable, "-m", "exopareto.cli", "import-reference", "--db", str(previous),
-                            "--data", str(data_dir), "--no-cross-check"], capture_output=True, text=True,
-                           timeout=120)
-        assert r.returncode == 0, r.stderr
-        assert _leftovers(previous) == []
+
+def _dead_build_files_removed_by_the_next_writer(previous: Path, pid: int, data_dir: Path) -> None:
+    """After a kill -9 only the dead build's own files are left (its lock file, unlocked, and its
+    temporary store: the streaming build writes into it during the solve); the next writer
+    removes them, and nobody is told the store is being rebuilt meanwhile."""
+    from exopareto import store
+    from exopareto.store.integrity import inspect_store
+
+    allowed = {f"{previous.name}.lock", f".{previous.name}.tmp-{pid}", f".{previous.name}.tmp-{pid}.wal"}
+    assert set(_leftovers(previous)) <= allowed, _leftovers(previous)
+    assert not store.is_being_rebuilt(previous)           # no stale "being rebuilt"
+    assert inspect_store(previous).kind == "ok"
+    r = subprocess.run([sys.executable, "-m", "exopareto.cli", "import-reference", "--db", str(previous),
+                        "--data", str(data_dir), "--no-cross-check"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert _leftovers(previous) == []
 
 
 def test_a_second_writer_during_a_build_fails_clearly_and_loses_nothing(previous, data_dir):
