@@ -16,7 +16,6 @@ import time
 from pathlib import Path
 from typing import Iterable
 
-import polars as pl
 from textual.app import App, ComposeResult, SystemCommand
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
@@ -50,13 +49,10 @@ class MainScreen(Screen):
         super().__init__(**kwargs)
         self.db_path, self.grid, self.sources = Path(db_path), grid, sources
         self.settings, self.view, self.export_dir = settings, view, Path(export_dir)
-        self.result = None                         # DesignResult of the current settings
-        self.results: pl.DataFrame | None = None   # its frame (what the table shows)
+        self.result, self.results = None, None   # DesignResult of the settings; its frame (the table)
         self.difference: str | None = None         # B − A text, computed once per update
-        self.timing = Timing()
-        self.last_refusal: str | None = None
-        #: set by the app when a source fails its content checksum (status line + notification)
-        self.integrity_warning: str | None = None
+        self.timing, self.last_refusal = Timing(), None   # input latency; last refused input text
+        self.integrity_warning: str | None = None   # set by the app when a source fails its checksum
         self._profile_cache, self._compare_cache = {}, {}   # profile reads and comparisons
 
     def compose(self) -> ComposeResult:
@@ -72,13 +68,8 @@ class MainScreen(Screen):
         yield Static("", id="status")
         yield Footer()
 
-    @property
-    def table(self) -> ConfigTable:
-        return self.query_one("#table", ConfigTable)
-
-    @property
-    def inputs(self) -> InputsPanel:
-        return self.query_one("#inputs", InputsPanel)
+    table = property(lambda self: self.query_one("#table", ConfigTable))
+    inputs = property(lambda self: self.query_one("#inputs", InputsPanel))
 
     @property
     def designs(self) -> dict[str, tuple[str, str] | None]:
@@ -264,10 +255,9 @@ class ExoParetoApp(App):
                  export_dir: Path | str | None = None, preset: str = "study") -> None:
         super().__init__()
         self.db_path = Path(db_path) if db_path is not None else default_db_path()
-        self.overrides = dict(overrides or {})
-        self.preset = preset
+        self.overrides, self.preset = dict(overrides or {}), preset
         self.export_dir = Path(export_dir) if export_dir is not None else Path.cwd()
-        self.problem: StoreProblem | None = None
+        self.problem: StoreProblem | None = None   # why the store cannot be shown, if it cannot
         self.main: MainScreen | None = None
 
     def on_mount(self) -> None:

@@ -210,7 +210,9 @@ def test_cmc_activations_compared(crosscheck):
         assert abs(v["exopareto"]["rms"] - v["opensim_so"]["rms"]) < 0.005, name
 
 
+@pytest.mark.slow
 def test_speed_targets(crosscheck):
+    """Timing, so not in the default run (speed targets are benchmarks: benchmarks/opensim_compare.py)."""
     t = crosscheck["time_s"]
     assert t["opensim_so"] / t["exopareto"] > 5        # end to end incl. geometry (measured 7–9×)
     assert t["opensim_so"] / t["exopareto_solve"] > 100  # solve alone (measured 250–280×)
