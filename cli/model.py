@@ -73,7 +73,7 @@ def _run_opensim_info(args) -> int:
 
     info = get_opensim_model(args.model).info()
     if args.json:
-        print(json.dumps(info, indent=2))
+        print(jsonout.dumps(info, indent=2))
         return 0
     print(f"model {info['model']} ({info['file']}), OpenSim {info['opensim_version']}")
     print(f"actuated coordinates: {', '.join(info['dofs'])}")

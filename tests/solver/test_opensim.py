@@ -7,6 +7,8 @@ with a clear reason without it or without the example folder.
 
 from __future__ import annotations
 
+import importlib.util
+import os
 import subprocess
 import sys
 
@@ -18,8 +20,24 @@ from exopareto.solver.opensim_validation import default_example_dir
 EXAMPLE = default_example_dir()
 
 
+#: Set in the child process that test_opensim_process.py starts for this file.
+CHILD_ENV = "EXOPARETO_OPENSIM_CHILD"
+
+
 def _need_opensim():
-    pytest.importorskip("opensim", reason="optional extra [opensim] not installed")
+    if importlib.util.find_spec("opensim") is None:
+        pytest.skip("optional extra [opensim] not installed")
+    try:
+        import opensim  # noqa: F401
+    except ImportError as exc:
+        # OpenSim 4.6 bundles its own libcasadi 3.7, which cannot share a process with PyPI's
+        # casadi (either import order fails with undefined symbols). When the suite has already
+        # imported casadi (dynamic mode tests), tests/solver/test_opensim_process.py runs this
+        # file in a process of its own instead, and fails if anything here skips or fails there.
+        if "casadi" in sys.modules and not os.environ.get(CHILD_ENV):
+            pytest.skip(f"opensim cannot load beside casadi in one process ({exc.__class__.__name__}); "
+                        "run in its own process by test_opensim_process.py")
+        raise
     if not (EXAMPLE / "model" / "subject01.osim").is_file():
         pytest.skip(f"OpenSim example not found under {EXAMPLE}")
 
