@@ -9,33 +9,18 @@ with toe-off at 62 % of the cycle the phases are (% gait cycle, 0 = heel strike)
 For a trial with toe-off at T %, stance boundaries are scaled by T/62 and swing boundaries by
 (100 − T)/38 from toe-off: b' = b·T/62 for b ≤ 62, b' = T + (b − 62)·(100 − T)/38 for b ≥ 62.
 A frame at gait % g belongs to the phase with start ≤ g < end (the last phase also takes g = 100).
+
+The definition itself lives in :mod:`exopareto.datasets.phases` (the lowest layer, so the solver
+uses the same one); this module re-exports it and adds :func:`phase_table`.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from exopareto.datasets.phases import (PERRY_BOUNDARIES_PCT, PERRY_TOE_OFF_PCT, PHASES, phase_boundaries_pct,
+                                      phase_index)
 
-PHASES = ("loading_response", "mid_stance", "terminal_stance", "pre_swing",
-          "initial_swing", "mid_swing", "terminal_swing")
-PERRY_BOUNDARIES_PCT = (0.0, 10.0, 30.0, 50.0, 62.0, 75.0, 87.0, 100.0)
-PERRY_TOE_OFF_PCT = 62.0
-
-
-def phase_boundaries_pct(toe_off_pct: float) -> np.ndarray:
-    """The eight phase boundaries (% gait cycle) for a trial with toe-off at ``toe_off_pct``."""
-    t = float(toe_off_pct)
-    if not (0.0 < t < 100.0):
-        raise ValueError(f"toe_off_pct: {toe_off_pct!r} must be within (0, 100) %")
-    b = np.asarray(PERRY_BOUNDARIES_PCT)
-    return np.where(b <= PERRY_TOE_OFF_PCT, b * t / PERRY_TOE_OFF_PCT,
-                    t + (b - PERRY_TOE_OFF_PCT) * (100.0 - t) / (100.0 - PERRY_TOE_OFF_PCT))
-
-
-def phase_index(gait_pct, toe_off_pct: float) -> np.ndarray:
-    """Phase index 0–6 of each gait % (see module docstring)."""
-    b = phase_boundaries_pct(toe_off_pct)
-    idx = np.searchsorted(b, np.asarray(gait_pct, float), side="right") - 1
-    return np.clip(idx, 0, len(PHASES) - 1)
+__all__ = ["PERRY_BOUNDARIES_PCT", "PERRY_TOE_OFF_PCT", "PHASES", "phase_boundaries_pct", "phase_index",
+           "phase_table"]
 
 
 def phase_table(toe_off_pct: float) -> list[tuple[str, float, float]]:

@@ -1,8 +1,7 @@
 """Gait phases of a trial: Perry's seven phases scaled to the trial's own toe-off.
 
-The same definition as :mod:`exopareto.calculator.phases` (which the calculator and app use; the
-layer rules keep the two packages apart, so the solver takes it from here and a test asserts the
-two agree): Perry J, Burnfield JM (2010) "Gait Analysis: Normal and Pathological Function", 2nd
+The one definition of the phases, used by the solver (joint-reaction peaks) and re-exported by
+:mod:`exopareto.calculator.phases` for the calculator and the app: Perry J, Burnfield JM (2010) "Gait Analysis: Normal and Pathological Function", 2nd
 ed., ch. 2 — with toe-off at 62 % of the cycle, loading response 0–10, mid-stance 10–30, terminal
 stance 30–50, pre-swing 50–62, initial swing 62–75, mid-swing 75–87, terminal swing 87–100 (%
 gait cycle). For toe-off at T %, stance boundaries scale by T/62 and swing boundaries by

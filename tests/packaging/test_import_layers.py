@@ -23,7 +23,7 @@ ALLOWED = {
     "store": {"schemas"},
     "datasets": set(),
     "solver": {"datasets", "store"},
-    "calculator": {"store"},
+    "calculator": {"store", "datasets"},
     "app": {"calculator", "store"},
     "cli": {"datasets", "solver", "store", "calculator"},
 }
