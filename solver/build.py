@@ -45,7 +45,7 @@ SOURCE = "exopareto"
 #: Configurations per work unit (a multiple of CONFIG_CHUNK, so a unit's batches are the same
 #: as a whole trial's and the results do not depend on the unit size). 128 configurations ×
 #: 500 frames: ~40 MB of working arrays on the worker, ~20 MB of results sent back.
-UNIT_CONFIGS = 2 * CONFIG_CHUNK
+UNIT_CONFIGS = 8 * CONFIG_CHUNK
 
 #: DuckDB buffer-pool limit of the writer (the rest of the process is the in-flight results).
 WRITER_MEMORY_LIMIT = "128MB"
@@ -279,6 +279,25 @@ def locked_trial_geometry(trial: Trial, variant: str, joint_reactions: bool = Tr
         return trial_geometry(trial, variant, joint_reactions)
 
 
+_BLAS_LIMITED = False
+
+
+def limit_blas_threads() -> None:
+    """One BLAS thread in this process (once per process; threadpoolctl). Build workers run one
+    per core already: OpenBLAS's own threads (one per core by default, spin-waiting) would
+    oversubscribe the cores — measured on 2 cores, the default grid took 21.8 s with them and
+    17.8 s without (docs/solver.md "Scaling")."""
+    global _BLAS_LIMITED
+    if _BLAS_LIMITED:
+        return
+    _BLAS_LIMITED = True
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency; without it only speed suffers
+        return
+    threadpool_limits(limits=1, user_api="blas")
+
+
 def solve_unit(trial: Trial, configs: list[Configuration], options: SolverOptions, first_key: int,
                geometry: TrialGeometry | None = None) -> TrialFrames:
     """Solve one work unit (runs on a worker) and return its store-ready rows.
@@ -286,6 +305,7 @@ def solve_unit(trial: Trial, configs: list[Configuration], options: SolverOption
     Solved in batches of CONFIG_CHUNK configurations, each sampled at the profile gait percents
     right away, so the worker never holds more than one batch's full-frame arrays.
     """
+    limit_blas_threads()
     if geometry is None:
         geometry = worker_geometry(trial, options.variant, options.joint_reactions)
     parts = []
@@ -529,6 +549,72 @@ def muscles_frame(options: SolverOptions) -> pl.DataFrame:
     })
 
 
+class _BatchWriter:
+    """Writes merged batches of results into the open store from one background thread.
+
+    ``put`` hands over a batch; it blocks while one batch is being written and another waits
+    (so at most two batches are held: memory stays bounded). An error in the thread is raised
+    by the next ``put`` or on leaving the ``with`` block; leaving it because of an error (or
+    Ctrl-C) interrupts the running insert and waits for the thread, so the connection is never
+    used by two threads and the temporary store is discarded whole by ``store.atomic_store``.
+    ``busy_s``: seconds the thread spent converting and writing.
+    """
+
+    def __init__(self, con, source: str, first_id: int):
+        import queue
+
+        self.con, self.source, self.first_id = con, source, first_id
+        self.queue: queue.Queue = queue.Queue(maxsize=1)
+        self.error: BaseException | None = None
+        self.busy_s = 0.0
+        self.thread = threading.Thread(target=self._run, name="exopareto-writer", daemon=True)
+
+    def _run(self) -> None:
+        while True:
+            merged = self.queue.get()
+            if merged is None:
+                return
+            if self.error is not None:
+                continue
+            t0 = time.perf_counter()
+            try:
+                sims, prof, acts = to_store_frames(merged)
+                rprof, rpeaks = reaction_store_frames(merged)
+                del merged
+                store.append_simulations(self.con, self.source, self.first_id, sims, prof, acts,
+                                         reaction_profiles=rprof, reaction_peaks=rpeaks)
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the main thread
+                self.error = exc
+            self.busy_s += time.perf_counter() - t0
+
+    def _raise(self) -> None:
+        if self.error is not None:
+            raise self.error
+
+    def put(self, merged: TrialFrames) -> None:
+        self._raise()
+        self.queue.put(merged)
+
+    def __enter__(self) -> "_BatchWriter":
+        self.thread.start()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            with contextlib.suppress(Exception):
+                self.con.interrupt()
+            self.error = self.error or exc
+            while True:                        # drop what waits; tell the thread to stop
+                try:
+                    self.queue.get_nowait()
+                except Exception:  # noqa: BLE001 - queue.Empty
+                    break
+        self.queue.put(None)
+        self.thread.join()
+        if exc_type is None:
+            self._raise()
+
+
 def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_limits=None, jobs: int = 1,
              options: SolverOptions = SolverOptions(), progress=None, trial_filter=None,
              executor: str = "local", scheduler=None, unit_configs: int = UNIT_CONFIGS,
@@ -589,36 +675,29 @@ def _build_db(db_path, data_dir, *, extra_limits, jobs, options, progress, trial
     else:
         stream = run_units_dask(trials, configs, options, units, scheduler, window=window)
     status: Counter = Counter()
-    t_write = 0.0
     with contextlib.closing(stream), \
             store.atomic_store(db_path, replacing_source=SOURCE, force=force, memory_limit=WRITER_MEMORY_LIMIT) as con:
         store.upsert_trials(con, trials_frame(trials))
         first_id = store.begin_source(con, SOURCE)
         done = 0
         buffer: list[TrialFrames] = []
-
-        def flush() -> None:
-            nonlocal t_write
-            tw = time.perf_counter()
-            merged = _concat_frames(buffer)
-            sims, prof, acts = to_store_frames(merged)
-            rprof, rpeaks = reaction_store_frames(merged)
-            store.append_simulations(con, SOURCE, first_id, sims, prof, acts,
-                                     reaction_profiles=rprof, reaction_peaks=rpeaks)
-            buffer.clear()
-            t_write += time.perf_counter() - tw
-
-        for unit, frames in stream:
-            status.update(s["status"] for s in frames.simulations)
-            buffer.append(frames)
-            del frames
-            if sum(len(f.simulations) for f in buffer) >= write_batch:
-                flush()
-            done += unit.size
-            if progress:
-                progress(done, total, trials[unit.trial_index])
-        if buffer:
-            flush()
+        # Batches are converted and written by one background thread (DuckDB and polars release
+        # the GIL), so this thread keeps collecting results and feeding the workers meanwhile.
+        with _BatchWriter(con, SOURCE, first_id) as writer:
+            for unit, frames in stream:
+                status.update(s["status"] for s in frames.simulations)
+                buffer.append(frames)
+                del frames
+                if sum(len(f.simulations) for f in buffer) >= write_batch:
+                    writer.put(_concat_frames(buffer))
+                    buffer = []
+                done += unit.size
+                if progress:
+                    progress(done, total, trials[unit.trial_index])
+            if buffer:
+                writer.put(_concat_frames(buffer))
+                buffer = []
+        t_write = writer.busy_s
         prov = provenance(data_dir, options, configs, checksum)
         if trial_filter:
             prov["trials_subset"] = json.dumps(sorted(f"{t.subject_id}/{t.trial}/{t.condition}" for t in trials))

@@ -114,40 +114,96 @@ class MetabolicOptions:
             raise DataError(f"must be ≥ 0 W/kg, got {v!r}", field="minimum_heat_rate_w_per_kg")
 
 
-@dataclass(frozen=True)
-class MetabolicRates:
-    """Per-frame, per-muscle rates (W), arrays (n_frames, n_muscles).
+#: Names of the per-muscle rate arrays of :class:`MetabolicRates` (W, or dimensionless for the ratio).
+RATE_FIELDS = ("activation_maintenance_w", "shortening_w", "mechanical_work_w", "minimum_heat_adjustment_w",
+               "total_w", "slow_twitch_ratio_used", "fiber_power_w")
 
-    ``total_w`` is the probe's Edot for each muscle (basal excluded). The three components are
-    the probe's AMdot, Sdot (after the forbid-negative-power raise) and Wdot, each in W and zero
-    where switched off; ``minimum_heat_adjustment_w`` is what the 1 W/kg minimum added, so
-    ``total = Σ(components switched on) + minimum_heat_adjustment``.
+
+class MetabolicRates:
+    """Per-frame, per-muscle rates (W), arrays of the inputs' broadcast shape (…, n_muscles).
+
+    ``total_w`` is the probe's Edot for each muscle (basal excluded), computed eagerly. The
+    components are formed from the per-kg terms when first read (a grid needs only the total):
+    ``activation_maintenance_w``, ``shortening_w`` and ``mechanical_work_w`` are the probe's AMdot,
+    Sdot (after the forbid-negative-power raise) and Wdot, each in W and zero where switched off;
+    ``minimum_heat_adjustment_w`` is what the 1 W/kg minimum added, so
+    ``total = Σ(components switched on) + minimum_heat_adjustment``; ``slow_twitch_ratio_used`` the
+    recruited slow-twitch ratio (Bhargava model), dimensionless; ``fiber_power_w`` the power
+    delivered by the *whole* fibre, −F_fibre·v (W), active + passive — a diagnostic, not part of
+    the metabolic rate (passive elastic power costs no energy in the model).
     """
 
-    activation_maintenance_w: np.ndarray
-    shortening_w: np.ndarray
-    mechanical_work_w: np.ndarray
-    minimum_heat_adjustment_w: np.ndarray
-    total_w: np.ndarray
-    #: Recruited slow-twitch ratio actually used (Bhargava model) (n, m), dimensionless.
-    slow_twitch_ratio_used: np.ndarray
-    #: Power delivered by the *whole* fibre, −F_fibre·v (W), active + passive. Diagnostic only:
-    #: not part of the metabolic rate (passive elastic power costs no energy in the model).
-    fiber_power_w: np.ndarray
+    def __init__(self, total_w, *, am, sh, wk, heat, heat_used, mass, ratio, fiber_force_n, velocity_m_s, options):
+        self.total_w = total_w
+        self._am, self._sh, self._wk, self._heat, self._heat_used = am, sh, wk, heat, heat_used
+        self._mass, self._ratio, self._f_tot, self._v, self._o = mass, ratio, fiber_force_n, velocity_m_s, options
+
+    def _w(self, per_kg, on: bool) -> np.ndarray:
+        shape = np.broadcast_shapes(np.shape(self.total_w))
+        return np.broadcast_to(per_kg * self._mass, shape).copy() if on else np.zeros(shape)
+
+    @property
+    def activation_maintenance_w(self) -> np.ndarray:
+        return self._w(self._am, self._o.activation_maintenance_rate_on)
+
+    @property
+    def shortening_w(self) -> np.ndarray:
+        return self._w(self._sh, self._o.shortening_rate_on)
+
+    @property
+    def mechanical_work_w(self) -> np.ndarray:
+        return self._w(self._wk, self._o.mechanical_work_rate_on)
+
+    @property
+    def minimum_heat_adjustment_w(self) -> np.ndarray:
+        if self._heat_used is None:
+            return np.zeros(np.shape(self.total_w))
+        return self._w(self._heat_used - self._heat, True)
+
+    @property
+    def slow_twitch_ratio_used(self) -> np.ndarray:
+        return np.broadcast_to(self._ratio, np.shape(self.total_w)).copy()
+
+    @property
+    def fiber_power_w(self) -> np.ndarray:
+        return np.broadcast_to(-self._f_tot * self._v, np.shape(self.total_w)).copy()
 
 
-def _frame_array(x, name: str, shape: tuple[int, ...] | None) -> np.ndarray:
+def _frame_array(x, name: str) -> np.ndarray:
     a = np.asarray(x, dtype=float)
-    if a.ndim != 2:
-        raise DataError(f"expected a 2-D array (n_frames, n_muscles), got shape {a.shape}",
-                        field=name)
-    if shape is not None and a.shape != shape:
-        raise DataError(f"shape {a.shape} does not match {shape}", field=name)
+    if a.ndim < 2:
+        raise DataError(f"expected an array (n_frames, n_muscles) (or (…, n_frames, n_muscles)), got "
+                        f"shape {a.shape}", field=name)
+    return a
+
+
+def _first_bad(bad: np.ndarray, shape: tuple[int, ...]) -> tuple[int, int]:
+    """(row, muscle column) of the first True of ``bad`` (rows = all leading axes, flattened)."""
+    idx = np.argwhere(bad)[0]
+    return int(np.ravel_multi_index(tuple(idx[:-1]), shape[:-1])), int(idx[-1])
+
+
+def _check_finite(a: np.ndarray, name: str) -> None:
     bad = ~np.isfinite(a)
     if bad.any():
-        r, c = np.argwhere(bad)[0]
-        raise DataError(f"non-finite value in muscle column {c}", field=name, row=int(r))
-    return a
+        r, c = _first_bad(bad, a.shape)
+        raise DataError(f"non-finite value in muscle column {c}", field=name, row=r)
+
+
+def _check_range(a: np.ndarray, name: str, lo: float, hi: float) -> None:
+    """Finite and within [lo, hi]. Checked by two reductions (NaN propagates through min/max and
+    fails the comparison); the first bad entry is located only when there is one."""
+    if a.size == 0:
+        return
+    amin, amax = a.min(), a.max()
+    if amin >= lo and amax <= hi and (np.isfinite(amin) and np.isfinite(amax)):
+        return
+    bad = ~((a >= lo) & (a <= hi) & np.isfinite(a))
+    r, c = _first_bad(bad, a.shape)
+    v = a.reshape(-1, a.shape[-1])[r, c]
+    if not np.isfinite(v):
+        raise DataError(f"non-finite value in muscle column {c}", field=name, row=r)
+    raise DataError(f"muscle column {c}: {v!r} outside [{lo}, {hi}]", field=name, row=r)
 
 
 def _muscle_array(x, name: str, m: int, *, positive: bool = True) -> np.ndarray:
@@ -163,12 +219,21 @@ def _muscle_array(x, name: str, m: int, *, positive: bool = True) -> np.ndarray:
     return a
 
 
-def _check_range(a: np.ndarray, name: str, lo: float, hi: float) -> None:
-    bad = (a < lo) | (a > hi)
-    if bad.any():
-        r, c = np.argwhere(bad)[0]
-        raise DataError(f"muscle column {c}: {a[r, c]!r} outside [{lo}, {hi}]", field=name,
-                        row=int(r))
+def _elementwise(f, x: np.ndarray) -> np.ndarray:
+    """``f(x)`` for an expensive elementwise ``f`` (tan, power: ~25 ns per value here), evaluated
+    once for the value most entries share when they do: static optimisation leaves ~85 % of the
+    activations at their lower bound (the array's minimum). The same numbers as ``f(x)``."""
+    x = np.asarray(x, float)
+    if x.size < 4096:
+        return f(x)
+    x0 = x.min()
+    rest = x != x0
+    n_rest = int(np.count_nonzero(rest))
+    if n_rest > 0.5 * x.size:
+        return f(x)
+    out = np.full(x.shape, f(np.array([x0]))[0])
+    out[rest] = f(x[rest])
+    return out
 
 
 def umberger2010_rates(
@@ -192,7 +257,8 @@ def umberger2010_rates(
     Parameters (arrays (n, m) unless stated; n frames, m muscles)
     ----------
     excitation, activation : u and a, in [0, 1]. Static optimisation has no activation
-        dynamics: pass the optimised activation for both (then A = a).
+        dynamics: pass the optimised activation for both (then A = a; passing the same array
+        object skips the second check).
     norm_fiber_length : l̃ = l / L_opt (dimensionless, > 0).
     fiber_velocity_m_s : fibre velocity v (m/s), OpenSim sign: **lengthening positive**. With a
         rigid tendon v = norm_fiber_velocity (L0/s) × L0.
@@ -208,20 +274,33 @@ def umberger2010_rates(
         ``geometry(q, q̇ = 0).active_force_n / F0`` or :func:`solver.muscle.mujoco_active_force_length`.
     max_contraction_velocity_l0_s : V (L_opt/s), default 10.
     options : :class:`MetabolicOptions`.
+
+    The frame arrays may carry extra leading axes and broadcast against each other: e.g.
+    activations (c, n, m) of c device configurations with the lengths, velocities and f_L of the
+    n frames given once as (n, m) (or (1, n, m)). Each input is validated on its own shape; a
+    row in an error message counts over all leading axes (row-major).
     """
     options.validate()
     if not (np.isfinite(max_contraction_velocity_l0_s) and max_contraction_velocity_l0_s > 0):
         raise DataError(f"must be > 0, got {max_contraction_velocity_l0_s!r}",
                         field="max_contraction_velocity_l0_s")
-    a = _frame_array(activation, "activation", None)
+    same_u = excitation is activation
+    a = _frame_array(activation, "activation")
+    m = a.shape[-1]
+    u = a if same_u else _frame_array(excitation, "excitation")
+    lt = _frame_array(norm_fiber_length, "norm_fiber_length")
+    v = _frame_array(fiber_velocity_m_s, "fiber_velocity_m_s")
+    f_act = _frame_array(active_fiber_force_n, "active_fiber_force_n")
+    f_tot = _frame_array(fiber_force_n, "fiber_force_n")
+    f_l = _frame_array(active_force_length_multiplier, "active_force_length_multiplier")
     shape = a.shape
-    _, m = shape
-    u = _frame_array(excitation, "excitation", shape)
-    lt = _frame_array(norm_fiber_length, "norm_fiber_length", shape)
-    v = _frame_array(fiber_velocity_m_s, "fiber_velocity_m_s", shape)
-    f_act = _frame_array(active_fiber_force_n, "active_fiber_force_n", shape)
-    f_tot = _frame_array(fiber_force_n, "fiber_force_n", shape)
-    f_l = _frame_array(active_force_length_multiplier, "active_force_length_multiplier", shape)
+    for name, x in (("excitation", u), ("norm_fiber_length", lt), ("fiber_velocity_m_s", v),
+                    ("active_fiber_force_n", f_act), ("fiber_force_n", f_tot),
+                    ("active_force_length_multiplier", f_l)):
+        try:
+            shape = np.broadcast_shapes(shape, x.shape)
+        except ValueError:
+            raise DataError(f"shape {x.shape} does not match (broadcast with) {shape}", field=name) from None
     f0 = _muscle_array(max_isometric_force_n, "max_isometric_force_n", m)
     l0 = _muscle_array(optimal_fiber_length_m, "optimal_fiber_length_m", m)
     mass = _muscle_array(muscle_mass_kg, "muscle_mass_kg", m)
@@ -229,71 +308,89 @@ def umberger2010_rates(
     if np.any((r0 < 0) | (r0 > 1)):
         i = int(np.flatnonzero((r0 < 0) | (r0 > 1))[0])
         raise DataError(f"muscle {i}: {r0[i]!r} outside [0, 1]", field="slow_twitch_fraction")
-    _check_range(u, "excitation", 0.0, 1.0)
     _check_range(a, "activation", 0.0, 1.0)
+    if not same_u:
+        _check_range(u, "excitation", 0.0, 1.0)
     _check_range(lt, "norm_fiber_length", 0.0, np.inf)
     _check_range(f_l, "active_force_length_multiplier", 0.0, np.inf)
+    _check_range(v, "fiber_velocity_m_s", -np.inf, np.inf)
     tol = 1e-9 * f0
     # F_act = a·F0·f_L·f_V with a, f_L ≤ 1 and f_V ≤ fvmax (1.4 in MyoLeg, ≤ 1.8 in OpenSim):
     # anything above 2·F0 (or negative beyond round-off) is not an active fibre force.
-    too_big = (f_act > 2.0 * f0 + tol) | (f_act < -tol)
-    if too_big.any():
-        r, c = np.argwhere(too_big)[0]
-        raise DataError(f"muscle column {c}: active force {f_act[r, c]:.1f} N outside "
-                        f"[0, 2·F0 = {2 * f0[c]:.1f} N]", field="active_fiber_force_n", row=int(r))
-    if np.any(f_tot < f_act - tol):
-        r, c = np.argwhere(f_tot < f_act - tol)[0]
-        raise DataError(f"muscle column {c}: total fibre force {f_tot[r, c]:.3f} N is below the "
-                        f"active force {f_act[r, c]:.3f} N (passive force must be ≥ 0)",
-                        field="fiber_force_n", row=int(r))
+    lead = tuple(range(f_act.ndim - 1))
+    if f_act.size and not (np.all(f_act.max(axis=lead) <= 2.0 * f0 + tol) and np.all(f_act.min(axis=lead) >= -tol)):
+        too_big = ~((f_act <= 2.0 * f0 + tol) & (f_act >= -tol))
+        r, c = _first_bad(too_big, f_act.shape)
+        val = f_act.reshape(-1, m)[r, c]
+        if not np.isfinite(val):
+            raise DataError(f"non-finite value in muscle column {c}", field="active_fiber_force_n", row=r)
+        raise DataError(f"muscle column {c}: active force {val:.1f} N outside "
+                        f"[0, 2·F0 = {2 * f0[c]:.1f} N]", field="active_fiber_force_n", row=r)
+    passive = f_tot - f_act                                      # ≥ 0 (passive fibre force)
+    lead = tuple(range(passive.ndim - 1))
+    if passive.size and not np.all(passive.min(axis=lead) >= -tol):
+        below = ~(passive >= -tol)
+        r, c = _first_bad(below, passive.shape)
+        ft = np.broadcast_to(f_tot, below.shape).reshape(-1, m)[r, c]
+        fa_ = np.broadcast_to(f_act, below.shape).reshape(-1, m)[r, c]
+        if not np.isfinite(ft):
+            raise DataError(f"non-finite value in muscle column {c}", field="fiber_force_n", row=r)
+        raise DataError(f"muscle column {c}: total fibre force {ft:.3f} N is below the "
+                        f"active force {fa_:.3f} N (passive force must be ≥ 0)",
+                        field="fiber_force_n", row=r)
+    del passive
 
     o = options
     s = o.aerobic_factor
     k = o.muscle_effort_scaling_factor
-    a, u, f_act = k * a, k * u, k * f_act                        # probe: muscle_effort_scaling
+    if k != 1.0:
+        a, u, f_act = k * a, (k * a if same_u else k * u), k * f_act   # probe: muscle_effort_scaling
     vbar = v / l0                                                 # L_opt/s (Umberger 2003 p.101)
-    big_a = np.where(u > a, u, 0.5 * (u + a))
-    r = np.broadcast_to(r0, shape)
+    big_a = a if same_u else np.where(u > a, u, 0.5 * (u + a))    # u = a: (u + a)/2 = a exactly
+    r = r0
     if o.use_bhargava_recruitment_model:
-        u_slow = r * np.sin(0.5 * np.pi * u)
-        u_fast = (1.0 - r) * (1.0 - np.cos(0.5 * np.pi * u))
-        denom = u_slow + u_fast
-        r = np.where(u == 0, 1.0, np.divide(u_slow, denom, out=np.ones(shape), where=denom > 0))
+        # r·sin x / (r·sin x + (1−r)(1−cos x)), x = πu/2, written with (1 − cos x)/sin x = tan(x/2):
+        # r / (r + (1−r)·tan(πu/4)) — the same ratio with one trigonometric call and no
+        # cancellation in 1 − cos x at small u; r ← 1 where u = 0 (the probe's special case).
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = r0 / (r0 + (1.0 - r0) * _elementwise(lambda x: np.tan((0.25 * np.pi) * x), u))
+        if not (u.min() > 0):
+            r = np.where(u == 0, 1.0, r)
     long_fibre = lt > 1.0
+    # per-frame factors (shape of l̃ and f_L, not of the activations)
+    f_l_long = np.where(long_fibre, f_l, 1.0)                     # Sdot × f_L where l̃ > 1
 
-    zeros = np.zeros(shape)
-    am = zeros
+    am = 0.0
     if o.forbid_negative_total_power or o.activation_maintenance_rate_on:
-        h_am = AM_FAST_W_PER_KG * (1.0 - r) + AM_BASE_W_PER_KG
         length_factor = np.where(long_fibre, AM_LENGTH_INDEPENDENT_FRACTION
                                  + (1.0 - AM_LENGTH_INDEPENDENT_FRACTION) * f_l, 1.0)
-        am = s * big_a**0.6 * h_am * length_factor
+        # h_AM = 128(1 − r) + 25
+        am = _elementwise(lambda x: x**0.6, big_a) * (AM_FAST_W_PER_KG * (1.0 - r) + AM_BASE_W_PER_KG) * (s * length_factor)
 
-    sh = zeros
+    sh = 0.0
     if o.forbid_negative_total_power or o.shortening_rate_on:
         vmax = max_contraction_velocity_l0_s
         alpha_fast = SHORTENING_FAST_W_PER_KG / vmax
         alpha_slow = SHORTENING_SLOW_W_PER_KG / (vmax / SLOW_TWITCH_VMAX_RATIO)
         slow = np.minimum(-alpha_slow * vbar, MAX_SLOW_SHORTENING_RATE_W_PER_KG)
-        fast = alpha_fast * vbar * (1.0 - r)
-        conc = s * big_a**2 * (slow * r - fast)
+        fast_v = alpha_fast * vbar
+        # concentric S·A²·(slow·r − α_fast·v̄·(1 − r)) = S·A²·(r·(slow + α_fast·v̄) − α_fast·v̄)
+        conc = (big_a * big_a) * (r * (s * (slow + fast_v)) - s * fast_v)
         coeff = (LENGTHENING_COEFF_WITH_NEGATIVE_WORK if o.include_negative_mechanical_work
                  else LENGTHENING_COEFF_WITHOUT_NEGATIVE_WORK)
-        ecc = s * big_a * coeff * alpha_slow * vbar
-        sh = np.where(vbar <= 0, conc, ecc)
-        sh = np.where(long_fibre, sh * f_l, sh)
+        ecc = big_a * (s * coeff * alpha_slow * vbar)
+        sh = np.where(vbar <= 0, conc, ecc) * f_l_long
 
-    wk = zeros
+    wk = 0.0
     if o.forbid_negative_total_power or o.mechanical_work_rate_on:
         f_pos = np.maximum(f_act, 0.0)                            # probe: clamp active force
-        wk = -f_pos * v
+        wk = f_pos * (-v / mass)
         if not o.include_negative_mechanical_work:
             wk = np.where(v <= 0, wk, 0.0)
-        wk = wk / mass
 
     if o.forbid_negative_total_power:
         before = am + sh + wk
-        sh = np.where(before < 0, sh - before, sh)
+        sh = sh - np.minimum(before, 0.0)                         # raise Sdot so the sum is ≥ 0
 
     heat = am + sh
     clamp = (o.enforce_minimum_heat_rate_per_muscle and o.activation_maintenance_rate_on
@@ -301,27 +398,18 @@ def umberger2010_rates(
     if clamp:
         heat_used = np.maximum(heat, o.minimum_heat_rate_w_per_kg)
     else:
-        heat_used = ((am if o.activation_maintenance_rate_on else zeros)
-                     + (sh if o.shortening_rate_on else zeros))
-    edot = heat_used + (wk if o.mechanical_work_rate_on else zeros)
+        heat_used = ((am if o.activation_maintenance_rate_on else 0.0)
+                     + (sh if o.shortening_rate_on else 0.0))
+    edot = heat_used + (wk if o.mechanical_work_rate_on else 0.0)
     if o.forbid_negative_total_power and o.mechanical_work_rate_on:
         # AMdot + Sdot + Wdot ≥ 0 holds exactly after the raise above; this only removes the
         # floating-point residue (~1e-15 W/kg) of Sdot − (AMdot + Sdot + Wdot) + AMdot + Wdot.
         edot = np.maximum(edot, 0.0)
-
-    am_w = (am if o.activation_maintenance_rate_on else zeros) * mass
-    sh_w = (sh if o.shortening_rate_on else zeros) * mass
-    wk_w = (wk if o.mechanical_work_rate_on else zeros) * mass
-    total_w = edot * mass
-    return MetabolicRates(
-        activation_maintenance_w=am_w,
-        shortening_w=sh_w,
-        mechanical_work_w=wk_w,
-        minimum_heat_adjustment_w=(heat_used - heat) * mass if clamp else zeros.copy(),
-        total_w=total_w,
-        slow_twitch_ratio_used=np.array(r),
-        fiber_power_w=-f_tot * v,
-    )
+    total_w = np.broadcast_to(edot * mass, shape)
+    if not total_w.flags.writeable:
+        total_w = total_w.copy()
+    return MetabolicRates(total_w, am=am, sh=sh, wk=wk, heat=heat, heat_used=heat_used if clamp else None,
+                          mass=mass, ratio=r, fiber_force_n=f_tot, velocity_m_s=v, options=o)
 
 
 def basal_rate_w(body_mass_kg: float, coefficient: float = BASAL_COEFFICIENT_W_PER_KG,
@@ -355,7 +443,8 @@ def whole_body_rate_w_per_kg(total_w_per_muscle, body_mass_kg: float,
     time average over the cycle. "Whole body" covers the basal rate and the modelled muscles of
     both legs only — muscles not in the model variant (e.g. ankle, trunk, arms) are not counted.
     """
-    e = _frame_array(total_w_per_muscle, "total_w_per_muscle", None)
+    e = _frame_array(total_w_per_muscle, "total_w_per_muscle")
+    _check_finite(e, "total_w_per_muscle")
     _check_body_mass(body_mass_kg)
     if not (np.isfinite(basal_w_per_kg) and basal_w_per_kg >= 0):
         raise DataError(f"must be ≥ 0, got {basal_w_per_kg!r}", field="basal_w_per_kg")

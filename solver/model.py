@@ -551,6 +551,15 @@ class MuscleModel:
         the coupling polynomials, then evaluate MuJoCo's muscle gain and bias (``mj_fwdActuation``
         with activation 1 and 0) at that length and velocity.
         """
+        return self._geometry(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, paths=False)[0]
+
+    def geometry_and_paths(self, hip_rad, knee_rad, hip_speed_rad_s=None,
+                           knee_speed_rad_s=None) -> tuple[MuscleGeometry, PathGeometry]:
+        """:meth:`geometry` and :meth:`path_geometry` of the same frames from one MuJoCo
+        kinematics + tendon pass per frame (the same numbers as the two calls)."""
+        return self._geometry(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, paths=True)
+
+    def _geometry(self, hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, *, paths: bool):
         hip, knee, hip_speed, knee_speed = self._check_inputs(
             hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s)
         n, nm = hip.size, len(self.muscles)
@@ -560,6 +569,7 @@ class MuscleModel:
         dense = self._moment_dense
         hip_dof, knee_dof, kc_ydof = self._hip_dof, self._knee_dof, self._kc_ydof
         slopes = coupling_slope(self._kc_coeffs[:, None, :], (knee - self._kc_x0)[:, None])  # (n, k)
+        rec = _PathRecorder(self, n) if paths else None
         for k in range(n):
             self._set_posture(hip[k], knee[k])
             self._transmission()
@@ -567,9 +577,11 @@ class MuscleModel:
             length[k] = d.actuator_length[ids]
             dldq[k, :, 0] = rows[:, hip_dof]
             dldq[k, :, 1] = rows[:, knee_dof] + rows[:, kc_ydof] @ slopes[k]
+            if rec is not None:
+                rec.record(k, d)
         velocity = dldq[:, :, 0] * hip_speed[:, None] + dldq[:, :, 1] * knee_speed[:, None]
         active, passive = self.muscle_forces(length, velocity)
-        return MuscleGeometry(
+        geo = MuscleGeometry(
             length_m=length,
             velocity_m_s=velocity,
             moment_arm_m=-dldq,
@@ -578,6 +590,7 @@ class MuscleModel:
             active_force_n=active,
             passive_force_n=passive,
         )
+        return geo, (rec.finish() if rec is not None else None)
 
     # ------------------------------------------------------------------ joint-reaction geometry
     def _path_structure(self):
@@ -628,51 +641,15 @@ class MuscleModel:
         kinematics + tendon pass per frame; everything else vectorised (see :class:`PathGeometry`)."""
         mujoco = _mujoco()
         hip, knee, _, _ = self._check_inputs(hip_rad, knee_rad, None, None)
-        st = self._path_structure()
         m, d = self.mj_model, self._data
-        n, nm, nb = hip.size, len(self.muscles), len(LEG_BODIES)
-        tend, bids = st["tendons"], st["body_ids"]
-        nw = 2 * m.nwrap
-        adr = np.empty((n, nm), dtype=int)
-        num = np.empty((n, nm), dtype=int)
-        obj = np.empty((n, nw), dtype=int)
-        xpos = np.empty((n, nw, 3))
-        com = np.empty((n, nb, 3))
-        rot = np.empty((n, nb, 9))
-        for k in range(n):
+        rec = _PathRecorder(self, hip.size)
+        for k in range(hip.size):
             self._set_posture(hip[k], knee[k])
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             mujoco.mj_tendon(m, d)
-            adr[k] = d.ten_wrapadr[tend]
-            num[k] = d.ten_wrapnum[tend]
-            obj[k] = d.wrap_obj.reshape(-1)
-            xpos[k] = d.wrap_xpos.reshape(-1, 3)
-            com[k] = d.xipos[bids]
-            rot[k] = d.xmat[bids]
-        p = st["pmax"]
-        slot = np.arange(p)
-        valid = slot[None, None, :] < num[:, :, None]                               # (n, m, P)
-        idx = np.clip(adr[:, :, None] + slot, 0, nw - 1)
-        fr = np.arange(n)[:, None, None]
-        o = np.where(valid, obj[fr, idx], -3)
-        pts = np.where(valid[..., None], xpos[fr, idx], 0.0)
-        if np.any(o == -2):
-            raise RuntimeError("tendon path with a pulley: not supported by the joint-reaction geometry")
-        is_site = o == -1
-        rank = np.cumsum(is_site, axis=2) - 1
-        n_sites_seen = is_site.sum(axis=2)
-        if np.any(n_sites_seen != st["n_sites"][None, :]):
-            bad = np.argwhere(n_sites_seen != st["n_sites"][None, :])[0]
-            raise RuntimeError(f"muscle {self.muscles[bad[1]]}, frame {bad[0]}: MuJoCo's path has "
-                               f"{n_sites_seen[tuple(bad)]} sites, the tendon {st['n_sites'][bad[1]]}")
-        site_body = st["site_body"][np.arange(nm)[None, :, None], np.clip(rank, 0, None)]
-        geom_body = st["geom_body"][np.clip(o, 0, None)]
-        body = np.where(is_site, site_body, np.where(o >= 0, geom_body, -1))
-        return PathGeometry(
-            bodies=LEG_BODIES, body_mass_kg=m.body_mass[bids].copy(), model_mass_kg=float(m.body_mass.sum()),
-            com_m=com, rotation=rot.reshape(n, nb, 3, 3), point_m=pts, point_body=body, n_points=num,
-            gravity_m_s2=np.array(m.opt.gravity, float), parent=st["parent"].copy())
+            rec.record(k, d)
+        return rec.finish()
 
     def interaction_forces_mujoco(self, hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s,
                                   hip_acc_rad_s2, knee_acc_rad_s2, body_force_world_n=None) -> np.ndarray:
@@ -789,6 +766,62 @@ class MuscleModel:
             "myo_sim_version": self.myo_sim_version,
             "mujoco_version": self.mujoco_version,
         }
+
+
+class _PathRecorder:
+    """Collects, frame by frame after MuJoCo's kinematics and ``mj_tendon``, what
+    :class:`PathGeometry` needs, then forms it vectorised (:meth:`finish`)."""
+
+    def __init__(self, model: MuscleModel, n: int):
+        st = model._path_structure()
+        m = model.mj_model
+        self.model, self.st, self.n = model, st, n
+        nm, nb, self.nw = len(model.muscles), len(LEG_BODIES), 2 * m.nwrap
+        self.tend, self.bids = st["tendons"], st["body_ids"]
+        self.adr = np.empty((n, nm), dtype=int)
+        self.num = np.empty((n, nm), dtype=int)
+        self.obj = np.empty((n, self.nw), dtype=int)
+        self.xpos = np.empty((n, self.nw, 3))
+        self.com = np.empty((n, nb, 3))
+        self.rot = np.empty((n, nb, 9))
+
+    def record(self, k: int, d) -> None:
+        self.adr[k] = d.ten_wrapadr[self.tend]
+        self.num[k] = d.ten_wrapnum[self.tend]
+        self.obj[k] = d.wrap_obj.reshape(-1)
+        self.xpos[k] = d.wrap_xpos.reshape(-1, 3)
+        self.com[k] = d.xipos[self.bids]
+        self.rot[k] = d.xmat[self.bids]
+
+    def finish(self) -> PathGeometry:
+        st, n, nw = self.st, self.n, self.nw
+        adr, num, obj, xpos = self.adr, self.num, self.obj, self.xpos
+        m = self.model.mj_model
+        nm, nb = adr.shape[1], len(LEG_BODIES)
+        p = st["pmax"]
+        slot = np.arange(p)
+        valid = slot[None, None, :] < num[:, :, None]                               # (n, m, P)
+        idx = np.clip(adr[:, :, None] + slot, 0, nw - 1)
+        fr = np.arange(n)[:, None, None]
+        o = np.where(valid, obj[fr, idx], -3)
+        pts = np.where(valid[..., None], xpos[fr, idx], 0.0)
+        if np.any(o == -2):
+            raise RuntimeError("tendon path with a pulley: not supported by the joint-reaction geometry")
+        is_site = o == -1
+        rank = np.cumsum(is_site, axis=2) - 1
+        n_sites_seen = is_site.sum(axis=2)
+        if np.any(n_sites_seen != st["n_sites"][None, :]):
+            bad = np.argwhere(n_sites_seen != st["n_sites"][None, :])[0]
+            raise RuntimeError(f"muscle {self.model.muscles[bad[1]]}, frame {bad[0]}: MuJoCo's path has "
+                               f"{n_sites_seen[tuple(bad)]} sites, the tendon {st['n_sites'][bad[1]]}")
+        site_body = st["site_body"][np.arange(nm)[None, :, None], np.clip(rank, 0, None)]
+        geom_body = st["geom_body"][np.clip(o, 0, None)]
+        body = np.where(is_site, site_body, np.where(o >= 0, geom_body, -1))
+        bids = self.bids
+        return PathGeometry(
+            bodies=LEG_BODIES, body_mass_kg=m.body_mass[bids].copy(), model_mass_kg=float(m.body_mass.sum()),
+            com_m=self.com, rotation=self.rot.reshape(n, nb, 3, 3), point_m=pts, point_body=body, n_points=num,
+            gravity_m_s2=np.array(m.opt.gravity, float), parent=st["parent"].copy())
 
 
 def get_model(variant: str = DEFAULT_VARIANT) -> MuscleModel:

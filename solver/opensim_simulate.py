@@ -42,7 +42,7 @@ from . import devices, metabolics, muscle
 from .grid import Configuration
 from .opensim_model import COORDINATE_CUTOFF_HZ, OpenSimModel, analyze_tool_coordinates, get_opensim_model
 from .simulate import CONFIG_CHUNK, SolverOptions, TrialResults, _scalars
-from .static_opt import solve_frames
+from .static_opt import solve_configurations
 
 #: Specific tension for muscle masses of OpenSim models (Pa): the Umberger2010 probe default.
 OPENSIM_SPECIFIC_TENSION_PA = muscle.SPECIFIC_TENSION_PA
@@ -277,13 +277,9 @@ def simulate_opensim_trial(otrial: OpenSimTrial, configs: list[Configuration],
     maps, bounds, dev_maps, joint_space = _device_maps(model, configs, f_opt, options.ideal_cost, legs)
     M = otrial.moments_nm
 
-    def tile(a):
-        return np.broadcast_to(a[None], (c,) + a.shape).reshape((c * n,) + a.shape[1:])
-
-    sol = solve_frames(tile(geo.moment_arm_m), tile(geo.active_force_n), tile(geo.passive_force_n), tile(M),
-                       actuator_map=np.repeat(maps, n, axis=0), control_bound=np.repeat(bounds, n, axis=0),
-                       actuator_optimal_force_nm=f_opt, reserve_optimal_force_nm=options.reserve_optimal_force_nm,
-                       min_activation=np.maximum(model.min_control, 0.0))
+    sol = solve_configurations(geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M, maps, bounds,
+                               actuator_optimal_force_nm=f_opt, reserve_optimal_force_nm=options.reserve_optimal_force_nm,
+                               min_activation=np.maximum(model.min_control, 0.0))
     act = sol.activation.reshape(c, n, m)
     u = sol.control.reshape(c, n, 2 * len(legs)) * f_opt
     u[np.repeat(bounds[:, None, :], n, axis=1) == 0.0] = 0.0

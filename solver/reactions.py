@@ -206,13 +206,22 @@ def default_template() -> grf_data.GrfTemplate:
     return _TEMPLATE[key]
 
 
+def _tension_times_units(t: np.ndarray, unit: np.ndarray) -> np.ndarray:
+    """Σ_m t[c, n, m] · unit[n, m, j, d] → (c, n, j, d): one batched matrix product per frame
+    (BLAS; the same sum as ``einsum("cnm,nmjd->cnjd")``, ~4× faster)."""
+    c, n, m = t.shape
+    _, _, nj, nd = unit.shape
+    out = np.matmul(t.transpose(1, 0, 2), unit.reshape(n, m, nj * nd))       # (n, c, j·d)
+    return out.transpose(1, 0, 2).reshape(c, n, nj, nd)
+
+
 def joint_reactions(geom: ReactionGeometry, tension_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(total, muscle part) reactions (c, n, J, 3) N in the distal frames and directions, for
     muscle tensions ``tension_n`` (c, n, m) N (or (n, m) → c = 1)."""
     t = np.asarray(tension_n, float)
     if t.ndim == 2:
         t = t[None]
-    muscle = -np.einsum("cnm,nmjd->cnjd", t, geom.unit_force_local)
+    muscle = -_tension_times_units(t, geom.unit_force_local)
     return geom.intersegmental_local_n[None] + muscle, muscle
 
 
@@ -221,7 +230,7 @@ def joint_reactions_world(geom: ReactionGeometry, tension_n: np.ndarray) -> np.n
     t = np.asarray(tension_n, float)
     if t.ndim == 2:
         t = t[None]
-    return geom.intersegmental_world_n[None] - np.einsum("cnm,nmjd->cnjd", t, geom.unit_force)
+    return geom.intersegmental_world_n[None] - _tension_times_units(t, geom.unit_force)
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from . import devices, metabolics, muscle, reactions
 from .grid import Configuration
 from .model import DEFAULT_VARIANT, get_model
 from .static_opt import (ACTUATOR_OPTIMAL_FORCE_NM, MIN_ACTIVATION, RESERVE_OPTIMAL_FORCE_NM,
-                         solve_frames)
+                         solve_configurations)
 
 #: Legs represented by the single averaged leg of the data (bilateral figures = 2 × one leg).
 LEGS = 2
@@ -212,9 +212,11 @@ def resample_trial(trial: Trial, n_frames: int) -> Trial:
         hip_moment_nm=r(trial.hip_moment_nm), knee_moment_nm=r(trial.knee_moment_nm))
 
 
-#: Configurations solved per vectorised batch: bounds the working arrays (~16 MB per 64
-#: configurations × 500 frames) so that fine grids (885 configurations per trial) stay in cache.
-CONFIG_CHUNK = 64
+#: Configurations solved per vectorised batch: bounds the working arrays (16 configurations ×
+#: 500 frames × 31 variables: ~2 MB each) so that they stay in the cache when one worker runs on
+#: each core. Measured (two processes, 2 cores, 8 trials each, default grid): 0.31 s per trial
+#: with 64, 0.25 s with 16, 0.27 s with 8 (the fixed cost per batch grows).
+CONFIG_CHUNK = 16
 
 
 @dataclass(frozen=True)
@@ -244,12 +246,14 @@ def trial_geometry(trial: Trial, variant: str = DEFAULT_VARIANT, joint_reactions
     """
     t0 = time.perf_counter()
     model = get_model(variant)
-    geo = model.geometry(trial.hip_flexion_rad, trial.knee_angle_rad,
-                         trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s)
-    iso, _ = model.muscle_forces(geo.length_m, np.zeros_like(geo.length_m))
+    args = (trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s)
     reaction = None
-    if joint_reactions:
-        reaction = reactions.reaction_geometry(trial, model.path_geometry(trial.hip_flexion_rad, trial.knee_angle_rad))
+    if joint_reactions:     # one MuJoCo pass per frame for both
+        geo, paths = model.geometry_and_paths(*args)
+        reaction = reactions.reaction_geometry(trial, paths)
+    else:
+        geo = model.geometry(*args)
+    iso, _ = model.muscle_forces(geo.length_m, np.zeros_like(geo.length_m))
     return TrialGeometry(geo, iso, time.perf_counter() - t0, reaction)
 
 
@@ -287,13 +291,9 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
     qdot = np.stack([trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s], axis=1)
     maps, bounds, dev_maps = _control_bounds(configs, options.actuator_optimal_force_nm, options.ideal_cost)
 
-    def tile(a):
-        return np.broadcast_to(a[None], (c,) + a.shape).reshape((c * n,) + a.shape[1:])
-
     if options.mode == "static":
-        sol = solve_frames(
-            tile(geo.moment_arm_m), tile(geo.active_force_n), tile(geo.passive_force_n), tile(M),
-            actuator_map=np.repeat(maps, n, axis=0), control_bound=np.repeat(bounds, n, axis=0),
+        sol = solve_configurations(
+            geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M, maps, bounds,
             actuator_optimal_force_nm=options.actuator_optimal_force_nm,
             reserve_optimal_force_nm=options.reserve_optimal_force_nm,
             min_activation=options.min_activation,
@@ -312,29 +312,27 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
     speed = np.einsum("ckj,nj->cnk", dev_maps, qdot)                             # φ̇ = A q̇
     power = devices.actuator_powers_w(torque, speed)
     force = act * geo.active_force_n[None] + geo.passive_force_n[None]
-    muscle_moment = np.einsum("cni,nij->cnj", force, geo.moment_arm_m)
+    muscle_moment = np.matmul(force.transpose(1, 0, 2), geo.moment_arm_m).transpose(1, 0, 2)  # Σ_i F R (c, n, 2)
 
     # Metabolics (excitation = activation in static mode). The probe's F_iso is the active
     # force-length multiplier f_L = isometric active force / F0 at the frame's length.
     l0 = params.optimal_fiber_length_m
     f_l = geometry.iso_active_force_n / params.max_isometric_force_n[None, :]
 
-    def flat(a):
-        return np.broadcast_to(a, (c, n, m)).reshape(c * n, m)
-
+    # (c, n, m) per configuration; the frames' lengths, velocities and f_L once, (1, n, m).
     rates = metabolics.umberger2010_rates(
-        excitation=flat(excitation), activation=flat(act),
-        norm_fiber_length=flat(geo.norm_fiber_length[None]),
-        fiber_velocity_m_s=flat((geo.norm_fiber_velocity * l0)[None]),
-        active_fiber_force_n=flat(act * geo.active_force_n[None]),
-        fiber_force_n=flat(force),
+        excitation=act if excitation is act else excitation, activation=act,
+        norm_fiber_length=geo.norm_fiber_length[None],
+        fiber_velocity_m_s=(geo.norm_fiber_velocity * l0)[None],
+        active_fiber_force_n=act * geo.active_force_n[None],
+        fiber_force_n=force,
         max_isometric_force_n=params.max_isometric_force_n,
         optimal_fiber_length_m=l0,
         muscle_mass_kg=params.mass_kg,
         slow_twitch_fraction=params.slow_twitch_fraction,
-        active_force_length_multiplier=flat(f_l[None]),
+        active_force_length_multiplier=f_l[None],
     )
-    muscle_w = np.asarray(rates.total_w, float).reshape(c, n, m)                  # (c, n, m) W
+    muscle_w = np.asarray(rates.total_w, float)                  # (c, n, m) W
     mass = trial.body_mass_kg
     whole_body_w = options.basal_w_per_kg * mass + LEGS * muscle_w.sum(axis=2)    # (c, n)
     converged = sol.converged.reshape(c, n)

@@ -12,18 +12,22 @@ the hip–knee model, six for an OpenSim model's hips, knees and ankles) and box
 
     min Σ w_n x_n²   s.t.  B x = d,  lo ≤ x ≤ hi.
 
-Method (dual Newton): for multipliers λ ∈ R^k the Lagrangian is minimised in closed form,
+Method (dual Newton): for multipliers λ ∈ R^j the Lagrangian is minimised in closed form,
 x_n(λ) = clip((Bᵀλ)_n / (2 w_n), lo_n, hi_n); the dual g(λ) = Σ w x(λ)² − λᵀ(B x(λ) − d) is
 concave, piecewise quadratic and — because the reserves are free with positive weight — strictly
 concave, with gradient d − B x(λ) and generalized Hessian −B D Bᵀ, D = diag(1/(2w)) over the
-variables not at a bound. A damped (Armijo) Newton iteration on λ converges in a handful of
-iterations to machine precision; at convergence x(λ) satisfies every KKT condition by construction
-(stationarity with the bound multipliers, complementarity, bounds) except primal feasibility, so the
-equality residual |B x − d| (N·m) *is* the KKT residual that is reported and tested.
+variables not at a bound. Newton's iteration on λ, started from the multipliers of the problem
+without bounds and globalised by a line search on the piecewise-linear φ'(t) (see
+:func:`_line_maximum`), converges in at most a few iterations to machine precision (≤ 7 on the
+real grid); at convergence x(λ) satisfies every KKT condition by construction (stationarity with
+the bound multipliers, complementarity, bounds) except primal feasibility, so the equality
+residual |B x − d| (N·m) *is* the KKT residual that is reported and tested. The optimum is unique
+(strictly convex primal), so the method changes how fast, not what, is found.
 
-All frames (and any stacked batch, e.g. frames × configurations) are solved simultaneously with
-numpy; each 2×2 Newton system is solved in closed form, larger ones (k > 2) by batched
-``numpy.linalg.solve``.
+All frames (and any stacked batch, e.g. frames × configurations: :func:`solve_configurations`)
+are solved simultaneously with numpy, variable-major (arrays (variables, frames)) so that each
+step is a long contiguous vector operation; each 2×2 Newton system is solved in closed form,
+larger ones (j > 2) by batched ``numpy.linalg.solve``.
 """
 
 from __future__ import annotations
@@ -84,112 +88,259 @@ def solve_frames(
     min_activation : lower activation bound, scalar or (m,) per muscle (OpenSim: min_control).
     """
     R = np.asarray(moment_arm_m, float)
-    fa = np.asarray(active_force_n, float)
-    fp = np.asarray(passive_force_n, float)
-    M = np.asarray(joint_moment_nm, float)
     n, m, nj = R.shape
-    # Constraint matrix per frame B (n, j, nv): muscles, actuators, reserves.
-    b_mus = np.einsum("nij,ni->nji", R, fa)                       # (n, 2, m)
-    d = M - np.einsum("nij,ni->nj", R, fp)                         # (n, 2)
-    blocks = [b_mus]
-    w = [np.ones(m)]
-    lo = [np.broadcast_to(np.asarray(min_activation, float), (n, m))]
-    hi = [np.ones((n, m))]
+    fa = np.asarray(active_force_n, float)
+    b_mus = R.transpose(2, 1, 0) * fa.T                                        # (j, m, n)
+    d = np.asarray(joint_moment_nm, float) - np.einsum("nij,ni->nj", R, np.asarray(passive_force_n, float))
     k = 0
     if actuator_map is not None:
         A = np.asarray(actuator_map, float)
-        if A.ndim == 2:
-            A = np.broadcast_to(A, (n,) + A.shape)
-        k = A.shape[1]
-        blocks.append(actuator_optimal_force_nm * np.swapaxes(A, 1, 2))
+        k = A.shape[-2]
+        A = np.broadcast_to(A, (n, k, nj))
         ub = np.broadcast_to(np.asarray(control_bound if control_bound is not None else np.ones(k), float), (n, k))
+    qp = _columns(b_mus, d.T, m, k, min_activation)
+    if k:
         if np.any(ub < 0):
             raise ValueError("control_bound: torque limits must be ≥ 0 N·m")
-        w.append(np.ones(k))
-        lo.append(-ub)
-        hi.append(ub)
-    blocks.append(np.broadcast_to(np.eye(nj)[None], (n, nj, nj)))
-    w.append(np.broadcast_to(1.0 / np.asarray(reserve_optimal_force_nm, float) ** 2, (nj,)))
-    lo.append(np.full((n, nj), -np.inf))
-    hi.append(np.full((n, nj), np.inf))
-    B = np.concatenate(blocks, axis=2)
-    w = np.concatenate(w)
-    lo = np.concatenate(lo, axis=1)
-    hi = np.concatenate(hi, axis=1)
-    inv2w = 0.5 / w
+        qp.bcol[:, m:, :] = actuator_optimal_force_nm * A.transpose(2, 1, 0)
+        qp.lo[m:] = -ub.T
+        qp.hi[m:] = ub.T
+    return _solve(qp, reserve_optimal_force_nm, tol_nm, max_iter)
 
-    def primal(lam):
-        z = np.einsum("njv,nj->nv", B, lam) * inv2w
-        return np.clip(z, lo, hi), z
 
-    def dual(lam, x):
-        return np.einsum("nv,v->n", x * x, w) - np.einsum("nj,nj->n", lam, np.einsum("njv,nv->nj", B, x) - d)
+def solve_configurations(
+    moment_arm_m: np.ndarray,
+    active_force_n: np.ndarray,
+    passive_force_n: np.ndarray,
+    joint_moment_nm: np.ndarray,
+    actuator_map: np.ndarray,
+    control_bound: np.ndarray,
+    *,
+    actuator_optimal_force_nm: float = ACTUATOR_OPTIMAL_FORCE_NM,
+    reserve_optimal_force_nm: float = RESERVE_OPTIMAL_FORCE_NM,
+    min_activation: float = MIN_ACTIVATION,
+    tol_nm: float = 1e-9,
+    max_iter: int = 60,
+) -> QPSolution:
+    """The QP of n frames for each of c device configurations at once: the same as
+    :func:`solve_frames` on the frame arrays repeated c times with each configuration's map and
+    bound repeated n times, without forming those copies. Rows of the result are
+    configuration-major (row = configuration × n + frame).
 
-    lam = np.zeros((n, nj))
-    x, z = primal(lam)
-    g = dual(lam, x)
+    Parameters
+    ----------
+    moment_arm_m, active_force_n, passive_force_n, joint_moment_nm : the n frames, as in
+        :func:`solve_frames`.
+    actuator_map : (c, k, j) each configuration's actuator map.
+    control_bound : (c, k) each configuration's |u| bound (0 = no actuator).
+    """
+    R = np.asarray(moment_arm_m, float)
+    n, m, nj = R.shape
+    A = np.asarray(actuator_map, float)
+    ub = np.asarray(control_bound, float)
+    c, k = ub.shape
+    if A.shape != (c, k, nj):
+        raise ValueError(f"actuator_map has shape {A.shape}, expected ({c}, {k}, {nj}) for control_bound {ub.shape}")
+    if np.any(ub < 0):
+        raise ValueError("control_bound: torque limits must be ≥ 0 N·m")
+    fa = np.asarray(active_force_n, float)
+    b_frames = R.transpose(2, 1, 0) * fa.T                                     # (j, m, n)
+    d_frames = (np.asarray(joint_moment_nm, float)
+                - np.einsum("nij,ni->nj", R, np.asarray(passive_force_n, float))).T   # (j, n)
+    qp = _columns(np.broadcast_to(b_frames[:, :, None, :], (nj, m, c, n)).reshape(nj, m, c * n),
+                  np.broadcast_to(d_frames[:, None, :], (nj, c, n)).reshape(nj, c * n), m, k, min_activation)
+    qp.bcol[:, m:, :].reshape(nj, k, c, n)[...] = (actuator_optimal_force_nm * A.transpose(2, 1, 0))[..., None]
+    qp.lo[m:].reshape(k, c, n)[...] = -ub.T[..., None]
+    qp.hi[m:].reshape(k, c, n)[...] = ub.T[..., None]
+    return _solve(qp, reserve_optimal_force_nm, tol_nm, max_iter)
+
+
+@dataclass
+class _Columns:
+    """The QP of N frames, variable-major: constraint columns of the bounded variables
+    ``bcol`` (j, p, N) (muscles then actuators), their bounds ``lo``/``hi`` (p, N), the
+    right-hand side ``d`` (j, N) and the number of muscles ``m`` and actuators ``k``."""
+
+    bcol: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    d: np.ndarray
+    m: int
+    k: int
+
+
+def _columns(b_mus: np.ndarray, d: np.ndarray, m: int, k: int, min_activation) -> _Columns:
+    """Allocate the variable-major QP arrays with the muscles' columns and bounds filled in (the
+    actuator rows m… are left for the caller)."""
+    nj, _, N = b_mus.shape
+    bcol = np.empty((nj, m + k, N))
+    bcol[:, :m, :] = b_mus
+    lo = np.empty((m + k, N))
+    lo[:m] = np.asarray(min_activation, float).reshape(-1, 1)
+    hi = np.ones((m + k, N))
+    return _Columns(bcol, lo, hi, np.ascontiguousarray(d, dtype=float), m, k)
+
+
+def _solve(qp: _Columns, reserve_optimal_force_nm, tol_nm: float, max_iter: int) -> QPSolution:
+    """Dual Newton iteration on the variable-major QP (see the module docstring)."""
+    bcol_all, lo_all, hi_all, d_all, m, k = qp.bcol, qp.lo, qp.hi, qp.d, qp.m, qp.k
+    nj, _, n = bcol_all.shape
+    # Weights: muscles and controls 1 (x = z/2), reserves 1/r_opt² (r = λ r_opt²/2).
+    w_r = np.broadcast_to(1.0 / np.asarray(reserve_optimal_force_nm, float) ** 2, (nj,)).astype(float)
+    half_r = (0.5 / w_r)[:, None]                                              # (j, 1)
+    pairs = [(a, b) for a in range(nj) for b in range(a, nj)]
+
+    def primal(bcol, lo_, hi_, lam):
+        z = 0.5 * (bcol[0] * lam[0])
+        for j in range(1, nj):
+            z += 0.5 * (bcol[j] * lam[j])
+        return z, np.clip(z, lo_, hi_)
+
+    def dual_and_grad(bcol, d, lam, x):
+        """g(λ) (n,) and ∇g = d − B x (j, n)."""
+        r = half_r * lam
+        bx = np.stack([np.einsum("pn,pn->n", bcol[j], x) for j in range(nj)]) + r
+        g = np.einsum("pn,pn->n", x, x) + (w_r[:, None] * r * r).sum(0) - (lam * (bx - d)).sum(0)
+        return g, d - bx
+
+    lam_all = _unbounded_multipliers(bcol_all, d_all, half_r, pairs)
     iters = np.zeros(n, dtype=int)
-    active = np.ones(n, dtype=bool)
+    # Working set W (indices of the frames still iterating) and its gathered arrays.
+    W = np.arange(n)
+    bcol, lo_w, hi_w, d, lam = bcol_all, lo_all, hi_all, d_all, lam_all.copy()
+    z, x = primal(bcol, lo_w, hi_w, lam)
+    g, grad = dual_and_grad(bcol, d, lam, x)
     for _ in range(max_iter):
-        grad = d - np.einsum("njv,nv->nj", B, x)                   # ∇g (n, 2)
-        res = np.abs(grad).max(axis=1)
-        active &= res > tol_nm
-        if not active.any():
+        active = np.abs(grad).max(axis=0) > tol_nm
+        n_act = int(active.sum())
+        if n_act == 0:
             break
-        idx = np.nonzero(active)[0]
-        Bi = B[idx]
-        free = ((z[idx] > lo[idx]) & (z[idx] < hi[idx])).astype(float) * inv2w
-        H = np.einsum("njv,nv,nkv->njk", Bi, free, Bi)             # B D Bᵀ (n, j, j), SPD
-        gi = grad[idx]
-        if nj == 2:
-            det = H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] * H[:, 1, 0]
-            step = np.stack([H[:, 1, 1] * gi[:, 0] - H[:, 0, 1] * gi[:, 1],
-                             -H[:, 1, 0] * gi[:, 0] + H[:, 0, 0] * gi[:, 1]], axis=1) / det[:, None]
-        else:
-            step = np.linalg.solve(H, gi[:, :, None])[:, :, 0]
-        slope = np.einsum("nj,nj->n", gi, step)                    # > 0 (ascent direction)
-        t = np.ones(idx.size)
-        pending = np.ones(idx.size, dtype=bool)
-        lam_new = lam[idx].copy()
-        for _ls in range(40):
-            cand = lam[idx[pending]] + t[pending, None] * step[pending]
-            zc = np.einsum("njv,nj->nv", Bi[pending], cand) * inv2w
-            xc = np.clip(zc, lo[idx[pending]], hi[idx[pending]])
-            gc = (np.einsum("nv,v->n", xc * xc, w)
-                  - np.einsum("nj,nj->n", cand, np.einsum("njv,nv->nj", Bi[pending], xc) - d[idx[pending]]))
-            ok = gc >= g[idx[pending]] + 1e-4 * t[pending] * slope[pending] - 1e-12 * np.abs(g[idx[pending]])
-            sel = np.nonzero(pending)[0]
-            lam_new[sel[ok]] = cand[ok]
-            pending[sel[ok]] = False
-            t[sel[~ok]] *= 0.5
-            if not pending.any():
-                break
-        lam_new[pending] = lam[idx[pending]] + t[pending, None] * step[pending]
-        lam[idx] = lam_new
-        zi = np.einsum("njv,nj->nv", Bi, lam_new) * inv2w
-        z[idx] = zi
-        x[idx] = np.clip(zi, lo[idx], hi[idx])
-        g[idx] = dual(lam_new, x[idx]) if idx.size == n else (
-            np.einsum("nv,v->n", x[idx] ** 2, w)
-            - np.einsum("nj,nj->n", lam_new, np.einsum("njv,nv->nj", Bi, x[idx]) - d[idx]))
-        iters[idx] += 1
-    residual = np.abs(d - np.einsum("njv,nv->nj", B, x)).max(axis=1)
+        if n_act < 0.5 * W.size:                     # shrink the working set to the active frames
+            lam_all[:, W] = lam
+            keep = np.flatnonzero(active)
+            W = W[keep]
+            bcol, lo_w, hi_w, d = bcol_all[:, :, W], lo_all[:, W], hi_all[:, W], d_all[:, W]
+            lam, z, x, g, grad = lam[:, keep], z[:, keep], x[:, keep], g[keep], grad[:, keep]
+            active = np.ones(W.size, dtype=bool)
+        free = ((z > lo_w) & (z < hi_w)) * 0.5                                  # D = diag(1/2w) (p, n)
+        H = {(a, b): np.einsum("pn,pn->n", bcol[a] * free, bcol[b]) + (half_r[a, 0] if a == b else 0.0)
+             for a, b in pairs}                                                 # B D Bᵀ, SPD
+        gi = np.where(active, grad, 0.0)
+        step = _solve_sym(H, gi)
+        slope = (gi * step).sum(0)                                              # φ'(0) > 0 (ascent)
+        lam_new = lam + step
+        z_new, x_new = primal(bcol, lo_w, hi_w, lam_new)
+        g_new, grad_new = dual_and_grad(bcol, d, lam_new, x_new)
+        # Step length. Along the Newton direction s the dual φ(t) = g(λ + t s) is concave and
+        # piecewise quadratic, so φ'(t) = sᵀ∇g(λ + t s) is piecewise linear and decreasing. The
+        # full step is kept where it does not pass the maximum along the line (φ'(1) ≥ 0, then
+        # φ(1) > φ(0)) or where it satisfies Armijo's condition; elsewhere a point of the line
+        # between 0 and the maximum is found by regula falsi on φ' (:func:`_line_maximum`). A
+        # Newton step taken where few muscles are free can be ~10³ times too long (only the
+        # reserves' curvature in one direction): halving would need ~10 evaluations of the dual.
+        dphi1 = (step * grad_new).sum(0)
+        sel = np.flatnonzero(active & (dphi1 < 0) & (g_new < g + 1e-4 * slope - 1e-12 * np.abs(g)))
+        if sel.size:
+            bs, ls, hs, ds, l0, st = bcol[:, :, sel], lo_w[:, sel], hi_w[:, sel], d[:, sel], lam[:, sel], step[:, sel]
+            t = _line_maximum(bs, ls, hs, ds, l0, st, z[:, sel], slope[sel], dphi1[sel], half_r)
+            lam_s = l0 + t * st
+            zs, xs = primal(bs, ls, hs, lam_s)
+            gs, grs = dual_and_grad(bs, ds, lam_s, xs)
+            lam_new[:, sel], z_new[:, sel], x_new[:, sel], g_new[sel], grad_new[:, sel] = lam_s, zs, xs, gs, grs
+        lam, z, x, g, grad = lam_new, z_new, x_new, g_new, grad_new
+        iters[W[active]] += 1
+    lam_all[:, W] = lam
+    # Final primal point of every frame at its multipliers.
+    _, x_all = primal(bcol_all, lo_all, hi_all, lam_all)
+    r_all = half_r * lam_all
+    _, grad_all = dual_and_grad(bcol_all, d_all, lam_all, x_all)
+    residual = np.abs(grad_all).max(axis=0)
+    xf = np.concatenate([x_all, r_all], axis=0).T.copy()                      # (n, p + j)
+    lam = lam_all.T.copy()
     fallback = residual > max(tol_nm, 1e-7)
-    for i in np.nonzero(fallback)[0]:
-        x[i], lam[i] = _solve_frame_bvls(B[i], d[i], w, lo[i], hi[i], nj)
     if fallback.any():
-        residual = np.abs(d - np.einsum("njv,nv->nj", B, x)).max(axis=1)
+        w = np.concatenate([np.ones(m + k), w_r])
+        for i in np.nonzero(fallback)[0]:
+            B_i = np.concatenate([bcol_all[:, :, i], np.eye(nj)], axis=1)
+            lo_i = np.concatenate([lo_all[:, i], np.full(nj, -np.inf)])
+            hi_i = np.concatenate([hi_all[:, i], np.full(nj, np.inf)])
+            xf[i], lam[i] = _solve_frame_bvls(B_i, d_all[:, i], w, lo_i, hi_i, nj)
+            residual[i] = np.abs(d_all[:, i] - B_i @ xf[i]).max()
     converged = residual <= max(tol_nm, 1e-7)
     return QPSolution(
-        activation=x[:, :m],
-        control=x[:, m:m + k],
-        reserve_nm=x[:, m + k:],
+        activation=xf[:, :m],
+        control=xf[:, m:m + k],
+        reserve_nm=xf[:, m + k:],
         residual_nm=residual,
         iterations=iters,
         converged=converged,
         multipliers=lam,
         fallback=fallback,
     )
+
+
+def _line_maximum(bcol, lo, hi, d, lam, step, z, dphi0, dphi1, half_r, max_rounds: int = 30) -> np.ndarray:
+    """Maximiser t* ∈ (0, 1) of the dual along the Newton direction, per frame (n,), given
+    φ'(0) = ``dphi0`` > 0 > φ'(1) = ``dphi1``. φ'(t) = sᵀd − 2 Σ_v δ_v clip(z_v + t δ_v, lo, hi)
+    − Σ_j s_j (r_opt,j²/2)(λ_j + t s_j) with δ = ½ Bᵀs (muscles and controls) is piecewise linear
+    and decreasing; regula falsi with the Illinois modification keeps a bracket [a, b] and returns
+    a (φ'(a) ≥ 0, so φ(a) > φ(0): an ascent step) once the bracket is within 1e-12 of the root
+    in φ' or after ``max_rounds`` rounds."""
+    nj = step.shape[0]
+    delta = 0.5 * bcol[0] * step[0]
+    for j in range(1, nj):
+        delta += 0.5 * bcol[j] * step[j]
+    sd = (step * d).sum(0) - (step * half_r * lam).sum(0)          # φ'(t) = sd − 2δᵀx(t) − t·ss
+    ss = (step * half_r * step).sum(0)
+    n = z.shape[1]
+    out = np.zeros(n)
+    idx = np.arange(n)
+    a, b, fa, fb = np.zeros(n), np.ones(n), dphi0.copy(), dphi1.copy()
+    side = np.zeros(n, dtype=np.int8)
+    tol = 1e-12 * dphi0
+    fa0 = dphi0.copy()
+    for _ in range(max_rounds):
+        c = b - fb * (b - a) / (fb - fa)
+        xc = np.clip(z + c * delta, lo, hi)
+        fc = sd - 2.0 * np.einsum("pn,pn->n", delta, xc) - c * ss
+        up = fc >= 0
+        done = (np.abs(fc) <= tol) | (up & (fc <= 0.1 * fa0))
+        out[idx[done]] = c[done]
+        # Illinois: halve the value kept at the far end when the same end moves twice in a row
+        fb = np.where(up, np.where(side == 1, 0.5 * fb, fb), fc)
+        fa = np.where(up, fc, np.where(side == -1, 0.5 * fa, fa))
+        a, b = np.where(up, c, a), np.where(up, b, c)
+        side = np.where(up, 1, -1).astype(np.int8)
+        keep = ~done
+        if not keep.any():
+            return out
+        if keep.sum() < keep.size:
+            idx, a, b, fa, fb, side, tol, fa0 = (idx[keep], a[keep], b[keep], fa[keep], fb[keep], side[keep],
+                                                 tol[keep], fa0[keep])
+            z, delta, lo, hi, sd, ss = z[:, keep], delta[:, keep], lo[:, keep], hi[:, keep], sd[keep], ss[keep]
+    out[idx] = a
+    return out
+
+def _solve_sym(H: dict, rhs: np.ndarray) -> np.ndarray:
+    """Solve H s = rhs per frame, H symmetric positive definite given by its upper-triangle
+    entries ``H[a, b]`` (arrays (n,)); rhs (j, n). Closed form for j = 2, batched LAPACK above."""
+    nj = rhs.shape[0]
+    if nj == 2:
+        det = H[0, 0] * H[1, 1] - H[0, 1] * H[0, 1]
+        return np.stack([H[1, 1] * rhs[0] - H[0, 1] * rhs[1], -H[0, 1] * rhs[0] + H[0, 0] * rhs[1]]) / det
+    Hm = np.empty((rhs.shape[1], nj, nj))
+    for (a, b), v in H.items():
+        Hm[:, a, b] = Hm[:, b, a] = v
+    return np.linalg.solve(Hm, rhs.T[:, :, None])[:, :, 0].T
+
+
+def _unbounded_multipliers(bcol: np.ndarray, d: np.ndarray, half_r: np.ndarray, pairs) -> np.ndarray:
+    """Starting multipliers λ₀ (j, n): the exact solution if no bound were active, B D Bᵀ λ₀ = d
+    with D = diag(1/2w) over every variable. Any start gives the same optimum (the dual is
+    strictly concave); this one is exact where no bound binds and close where few do."""
+    H = {(a, b): 0.5 * np.einsum("pn,pn->n", bcol[a], bcol[b]) + (half_r[a, 0] if a == b else 0.0)
+         for a, b in pairs}
+    return _solve_sym(H, d)
 
 
 def _solve_frame_bvls(B: np.ndarray, d: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray,
@@ -204,10 +355,16 @@ def _solve_frame_bvls(B: np.ndarray, d: np.ndarray, w: np.ndarray, lo: np.ndarra
     nv = B.shape[1] - n_reserves
     sw = np.sqrt(w[:nv])
     swr = np.sqrt(w[nv:])
-    C = np.vstack([np.diag(sw), swr[:, None] * B[:, :nv]])
-    e = np.concatenate([np.zeros(nv), swr * d])
-    sol = lsq_linear(C, e, bounds=(lo[:nv], hi[:nv]), method="bvls", tol=1e-15, max_iter=10 * nv)
-    xv = np.clip(sol.x, lo[:nv], hi[:nv])
+    # Variables whose bounds coincide (an absent actuator: |u| ≤ 0) are fixed, not optimised
+    # (BVLS needs lo < hi).
+    fixed = lo[:nv] >= hi[:nv]
+    xv = np.where(fixed, lo[:nv], 0.0)
+    fr = ~fixed
+    d_free = d - B[:, :nv][:, fixed] @ xv[fixed]
+    C = np.vstack([np.diag(sw[fr]), swr[:, None] * B[:, :nv][:, fr]])
+    e = np.concatenate([np.zeros(int(fr.sum())), swr * d_free])
+    sol = lsq_linear(C, e, bounds=(lo[:nv][fr], hi[:nv][fr]), method="bvls", tol=1e-15, max_iter=10 * nv)
+    xv[fr] = np.clip(sol.x, lo[:nv][fr], hi[:nv][fr])
     r = d - B[:, :nv] @ xv
     lam = 2.0 * w[nv:] * r
     return np.concatenate([xv, r]), lam

@@ -18,6 +18,7 @@ from exopareto.solver.metabolics import (
     MetabolicOptions,
     basal_rate_w,
     metabolic_reduction_pct,
+    RATE_FIELDS,
     umberger2010_rates,
     whole_body_rate_w_per_kg,
 )
@@ -34,7 +35,7 @@ def one(
     res = umberger2010_rates(
         [[u]], [[a]], [[lt]], [[vbar * l0]], [[fa]], [[fa + passive_n]], [f0], [l0], [mass], [r],
         active_force_length_multiplier=[[f_l]], options=options)
-    return {k: float(np.asarray(getattr(res, k))[0, 0]) for k in res.__dataclass_fields__}
+    return {k: float(np.asarray(getattr(res, k))[0, 0]) for k in RATE_FIELDS}
 
 
 NO_BHARGAVA = MetabolicOptions(use_bhargava_recruitment_model=False)

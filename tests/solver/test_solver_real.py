@@ -191,19 +191,8 @@ def test_chunked_batches_equal_one_batch(trials, results, monkeypatch):
         [s["metabolic_w_per_kg"] for s in results[0].scalars], rel=1e-12)
 
 
-def test_stalled_newton_frame_is_solved_exactly_by_fallback():
-    """Regression: subject 12 trial 1 loaded, bi hip 50 / knee 68 N·m, frame 54 of 500: the dual
-    Newton iteration stalls (the cheap bi knee actuator flips between its bounds). The BVLS
-    fallback must return a KKT point."""
-    t = next(t for t in bonab2021.load_trials(n_frames=500) if t.key == ("12", 1, "loaded"))
-    geo = get_model().geometry(t.hip_flexion_rad, t.knee_angle_rad, t.hip_flexion_speed_rad_s, t.knee_angle_speed_rad_s)
-    M = np.stack([t.hip_moment_nm, t.knee_moment_nm], 1)
-    A = devices.actuator_jacobian("bi")
-    cb = np.array([0.050, 0.068])
-    sol = solve_frames(geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M, A, cb)
-    assert sol.converged.all() and sol.residual_nm.max() < 1e-7
-    assert sol.fallback[54]
-    i = 54
+def _kkt_check(sol, geo, A, cb, i):
+    """Stationarity of frame i's controls and activations with its multipliers (KKT)."""
     lam = sol.multipliers[i]
     g_u = 2 * sol.control[i] - 1000.0 * A @ lam          # stationarity of the actuator controls
     for k in range(2):
@@ -215,3 +204,54 @@ def test_stalled_newton_frame_is_solved_exactly_by_fallback():
     inside = (sol.activation[i] > 0.01 + 1e-9) & (sol.activation[i] < 1 - 1e-9)
     assert np.abs(g_a[inside]).max(initial=0) < 1e-6
     assert g_a[sol.activation[i] <= 0.01 + 1e-9].min(initial=0) > -1e-6
+
+
+def test_formerly_stalled_newton_frame_matches_the_bvls_reference():
+    """Regression: subject 12 trial 1 loaded, bi hip 50 / knee 68 N·m, frame 54 of 500: the dual
+    Newton iteration with Armijo halving used to stall there (the cheap bi knee actuator flips
+    between its bounds) and needed the BVLS fallback. With the line search on φ' it converges by
+    itself; the frame must be a KKT point and equal scipy's bounded-variable least squares
+    (an independent method) on the same frame."""
+    from exopareto.solver.static_opt import _solve_frame_bvls
+
+    t = next(t for t in bonab2021.load_trials(n_frames=500) if t.key == ("12", 1, "loaded"))
+    geo = get_model().geometry(t.hip_flexion_rad, t.knee_angle_rad, t.hip_flexion_speed_rad_s, t.knee_angle_speed_rad_s)
+    M = np.stack([t.hip_moment_nm, t.knee_moment_nm], 1)
+    A = devices.actuator_jacobian("bi")
+    cb = np.array([0.050, 0.068])
+    sol = solve_frames(geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M, A, cb)
+    assert sol.converged.all() and sol.residual_nm.max() < 1e-7
+    assert sol.iterations.max() <= 10
+    i = 54
+    _kkt_check(sol, geo, A, cb, i)
+    B = np.concatenate([(geo.moment_arm_m[i] * geo.active_force_n[i][:, None]).T, 1000.0 * A.T, np.eye(2)], axis=1)
+    d = M[i] - geo.passive_force_n[i] @ geo.moment_arm_m[i]
+    m = geo.active_force_n.shape[1]
+    lo = np.concatenate([np.full(m, 0.01), -cb, [-np.inf, -np.inf]])
+    hi = np.concatenate([np.ones(m), cb, [np.inf, np.inf]])
+    x_ref, lam_ref = _solve_frame_bvls(B, d, np.ones(m + 4), lo, hi, 2)
+    x = np.concatenate([sol.activation[i], sol.control[i], sol.reserve_nm[i]])
+    assert np.abs(x - x_ref).max() < 1e-6
+    assert np.abs(sol.multipliers[i] - lam_ref).max() < 1e-6 * max(1.0, np.abs(lam_ref).max())
+
+
+def test_bvls_fallback_handles_an_absent_actuator():
+    """The fallback fixes variables whose bounds coincide (|u| ≤ 0: no actuator) instead of
+    passing lo = hi to BVLS (which refuses it): on a real unassisted frame it must give the same
+    point as the Newton iteration."""
+    from exopareto.solver.static_opt import _solve_frame_bvls
+
+    t = bonab2021.load_trials(n_frames=500)[0]
+    geo = get_model().geometry(t.hip_flexion_rad, t.knee_angle_rad, t.hip_flexion_speed_rad_s, t.knee_angle_speed_rad_s)
+    M = np.stack([t.hip_moment_nm, t.knee_moment_nm], 1)
+    cb = np.zeros(2)
+    sol = solve_frames(geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M, np.eye(2), cb)
+    m = geo.active_force_n.shape[1]
+    for i in (0, 137, 333):
+        B = np.concatenate([(geo.moment_arm_m[i] * geo.active_force_n[i][:, None]).T, 1000.0 * np.eye(2), np.eye(2)], axis=1)
+        d = M[i] - geo.passive_force_n[i] @ geo.moment_arm_m[i]
+        lo = np.concatenate([np.full(m, 0.01), -cb, [-np.inf, -np.inf]])
+        hi = np.concatenate([np.ones(m), cb, [np.inf, np.inf]])
+        x_ref, _ = _solve_frame_bvls(B, d, np.ones(m + 4), lo, hi, 2)
+        assert np.all(x_ref[m:m + 2] == 0.0)
+        assert np.abs(x_ref[:m] - sol.activation[i]).max() < 1e-6
