@@ -317,8 +317,9 @@ def simulate_opensim_trial(otrial: OpenSimTrial, configs: list[Configuration],
     elapsed = time.perf_counter() - t_start
     peak_m = np.abs(res.joint_moment_nm).max(axis=0)
     all_reserve = sol.reserve_nm.reshape(c, n, k)
+    scalars = _scalars(otrial.trial, list(configs), res, peak_m, options, elapsed / c)
     for i, cfg in enumerate(configs):
-        sc = _scalars(otrial.trial, cfg, res, i, peak_m, options, elapsed / c)
+        sc = scalars[i]
         # Bilateral model: no doubling of one leg (simulate.LEGS); sum the legs' actuators instead.
         sc["muscle_metabolic_w_per_kg"] = float(muscle_w[i].sum(axis=1).mean() / mass)
         if cfg.device != "none":

@@ -122,7 +122,7 @@ class ReactionGeometry:
 def to_local(v_world: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     """World vectors (..., J, 3) → distal-frame directions (..., J, 3) with the module's signs.
     ``rotation`` (n, J, 3, 3) broadcasts against the leading axes of ``v_world`` ending in n."""
-    body = np.einsum("...jkd,...jk->...jd", rotation, v_world)      # Rᵀ v
+    body = np.matmul(v_world[..., None, :], rotation)[..., 0, :]     # Rᵀ v: Σ_k R[k, d] v[k]
     return body[..., _AXIS] * _SIGN
 
 
@@ -152,11 +152,10 @@ def body_unit_forces(path: PathGeometry) -> np.ndarray:
     seg_ok &= a != b
     u = np.where(seg_ok[..., None], vec / np.where(length > 0, length, 1.0)[..., None], 0.0)
     nb = len(path.bodies)
-    out = np.zeros((n, m, nb, 3))
-    for k in range(nb):
-        w = (a == k).astype(float) - (b == k).astype(float)                      # +u at a, −u at b
-        out[:, :, k] = np.einsum("nms,nmsd->nmd", w, u)
-    return out
+    # w[n, m, s, k] = +1 if segment s starts on body k, −1 if it ends there (+u at a, −u at b)
+    ks = np.arange(nb)
+    w = (a[..., None] == ks).astype(float) - (b[..., None] == ks).astype(float)   # (n, m, P−1, B)
+    return np.matmul(w.transpose(0, 1, 3, 2), u)                                  # (n, m, B, 3)
 
 
 def reaction_geometry(trial: Trial, path: PathGeometry, grf_template: grf_data.GrfTemplate | None = None
@@ -167,7 +166,7 @@ def reaction_geometry(trial: Trial, path: PathGeometry, grf_template: grf_data.G
     bodies = path.bodies
     mask = subtree_mask(path.parent, bodies)                                      # (J, B)
     bu = body_unit_forces(path)
-    unit = np.einsum("jb,nmbd->nmjd", mask.astype(float), bu)
+    unit = np.matmul(mask.astype(float), bu)                                      # Σ_b mask[j, b] bu[n, m, b]
     jb = [bodies.index(DISTAL_BODY[j]) for j in JOINTS]
     rot = path.rotation[:, jb]                                                    # (n, J, 3, 3)
     unit_local = to_local(unit, rot[:, None])

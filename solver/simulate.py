@@ -306,10 +306,10 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
         excitation = sol.excitation.reshape(c, n, m)
     tau_solve = sol.control.reshape(c, n, 2) * options.actuator_optimal_force_nm
     tau_solve[bounds[:, None, :].repeat(n, 1) == 0.0] = 0.0
-    q_exo = np.einsum("cnk,ckj->cnj", tau_solve, maps)                           # Q = Aᵀτ (row form)
-    torque = np.einsum("cnj,cjk->cnk", q_exo, np.linalg.inv(dev_maps))           # τ_dev = A_dev⁻ᵀ Q
+    q_exo = np.matmul(tau_solve, maps)                                            # Q = Aᵀτ (row form)
+    torque = np.matmul(q_exo, np.linalg.inv(dev_maps))                            # τ_dev = A_dev⁻ᵀ Q
     reserve = sol.reserve_nm.reshape(c, n, 2)
-    speed = np.einsum("ckj,nj->cnk", dev_maps, qdot)                             # φ̇ = A q̇
+    speed = np.matmul(qdot[None], dev_maps.transpose(0, 2, 1))                   # φ̇ = A q̇ (c, n, 2)
     power = devices.actuator_powers_w(torque, speed)
     force = act * geo.active_force_n[None] + geo.passive_force_n[None]
     muscle_moment = np.matmul(force.transpose(1, 0, 2), geo.moment_arm_m).transpose(1, 0, 2)  # Σ_i F R (c, n, 2)
@@ -345,8 +345,7 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
         res.reaction_geometry = geometry.reaction
     elapsed = time.perf_counter() - t0
     peak_m = np.abs(M).max(axis=0)                                               # (2,) N·m
-    for i, cfg in enumerate(configs):
-        res.scalars.append(_scalars(trial, cfg, res, i, peak_m, options, elapsed / c))
+    res.scalars = _scalars(trial, list(configs), res, peak_m, options, elapsed / c)
     return res
 
 
@@ -396,47 +395,58 @@ def _concat_results(parts: list[TrialResults]) -> TrialResults:
                         reaction_geometry=first.reaction_geometry, **cat)
 
 
-def _scalars(trial: Trial, cfg: Configuration, res: TrialResults, i: int, peak_m: np.ndarray,
-             options: SolverOptions, solve_time_s: float) -> dict:
+def _scalars(trial: Trial, configs: list[Configuration], res: TrialResults, peak_m: np.ndarray,
+             options: SolverOptions, solve_time_s: float) -> list[dict]:
+    """One dict of scalars per configuration (the columns of table ``simulations``), computed for
+    all configurations at once."""
     mass = trial.body_mass_kg
-    out: dict = {
-        "subject_id": trial.subject_id, "trial": trial.trial, "condition": trial.condition,
-        "device": cfg.device, "label": cfg.label,
-        "hip_limit_nm": cfg.hip_limit_nm, "knee_limit_nm": cfg.knee_limit_nm,
-        "metabolic_w_per_kg": float(res.whole_body_w[i].mean() / mass),
-        "muscle_metabolic_w_per_kg": float(LEGS * res.muscle_metabolic_w[i].sum(axis=1).mean() / mass),
-    }
-    for j, joint in enumerate(devices.ACTUATORS):
-        if cfg.device == "none":
-            for q in ("abs_power_w_per_kg", "pos_power_w_per_kg", "neg_power_w_per_kg",
-                      "max_pos_power_w_per_kg"):
-                out[f"{joint}_{q}"] = None
-            out[f"{joint}_peak_torque_nm"] = None
-            continue
-        p = res.power_w[i, :, j]
-        out[f"{joint}_abs_power_w_per_kg"] = float(LEGS * np.abs(p).mean() / mass)
-        out[f"{joint}_pos_power_w_per_kg"] = float(LEGS * np.clip(p, 0, None).mean() / mass)
-        out[f"{joint}_neg_power_w_per_kg"] = float(LEGS * np.clip(-p, 0, None).mean() / mass)
-        out[f"{joint}_max_pos_power_w_per_kg"] = float(LEGS * max(p.max(), 0.0) / mass)
-        out[f"{joint}_peak_torque_nm"] = float(np.abs(res.torque_nm[i, :, j]).max())
-    r = res.reserve_nm[i]
-    out["reserve_rms_nm"] = float(np.sqrt((r ** 2).mean()))
-    out["reserve_peak_nm"] = float(np.abs(r).max())
-    for j, joint in enumerate(devices.ACTUATORS):
-        denom = peak_m[j] if peak_m[j] > 0 else np.nan
-        out[f"{joint}_reserve_rms_pct"] = float(100 * np.sqrt((r[:, j] ** 2).mean()) / denom)
-        out[f"{joint}_reserve_peak_pct"] = float(100 * np.abs(r[:, j]).max() / denom)
-    n_failed = int((~res.converged[i]).sum())
-    out["n_frames"] = int(res.converged.shape[1])
-    out["n_frames_failed"] = n_failed
-    if n_failed:
-        status = "not_converged"
-    elif max(out["hip_reserve_peak_pct"], out["knee_reserve_peak_pct"]) > options.reserve_warn_pct:
-        status = "reserves_high"
-    else:
-        status = "ok"
-    out["status"] = status
-    out["solve_time_s"] = solve_time_s
+    metabolic = res.whole_body_w.mean(axis=1) / mass                              # (c,) W/kg
+    muscle_metabolic = LEGS * res.muscle_metabolic_w.sum(axis=2).mean(axis=1) / mass
+    p = res.power_w                                                               # (c, n, 2) W
+    abs_p = LEGS * np.abs(p).mean(axis=1) / mass                                  # (c, 2) W/kg
+    pos_p = LEGS * np.clip(p, 0, None).mean(axis=1) / mass
+    neg_p = LEGS * np.clip(-p, 0, None).mean(axis=1) / mass
+    max_pos = LEGS * np.maximum(p.max(axis=1), 0.0) / mass
+    peak_tq = np.abs(res.torque_nm).max(axis=1)                                   # (c, 2) N·m
+    r = res.reserve_nm                                                            # (c, n, 2) N·m
+    r_rms_all = np.sqrt((r ** 2).mean(axis=(1, 2)))
+    r_peak_all = np.abs(r).max(axis=(1, 2))
+    denom = np.where(peak_m > 0, peak_m, np.nan)
+    r_rms_pct = 100 * np.sqrt((r ** 2).mean(axis=1)) / denom                      # (c, 2) % peak |M|
+    r_peak_pct = 100 * np.abs(r).max(axis=1) / denom
+    n_failed = (~res.converged).sum(axis=1)
+    out = []
+    for i, cfg in enumerate(configs):
+        row: dict = {
+            "subject_id": trial.subject_id, "trial": trial.trial, "condition": trial.condition,
+            "device": cfg.device, "label": cfg.label,
+            "hip_limit_nm": cfg.hip_limit_nm, "knee_limit_nm": cfg.knee_limit_nm,
+            "metabolic_w_per_kg": float(metabolic[i]),
+            "muscle_metabolic_w_per_kg": float(muscle_metabolic[i]),
+        }
+        for j, joint in enumerate(devices.ACTUATORS):
+            none = cfg.device == "none"
+            row[f"{joint}_abs_power_w_per_kg"] = None if none else float(abs_p[i, j])
+            row[f"{joint}_pos_power_w_per_kg"] = None if none else float(pos_p[i, j])
+            row[f"{joint}_neg_power_w_per_kg"] = None if none else float(neg_p[i, j])
+            row[f"{joint}_max_pos_power_w_per_kg"] = None if none else float(max_pos[i, j])
+            row[f"{joint}_peak_torque_nm"] = None if none else float(peak_tq[i, j])
+        row["reserve_rms_nm"] = float(r_rms_all[i])
+        row["reserve_peak_nm"] = float(r_peak_all[i])
+        for j, joint in enumerate(devices.ACTUATORS):
+            row[f"{joint}_reserve_rms_pct"] = float(r_rms_pct[i, j])
+            row[f"{joint}_reserve_peak_pct"] = float(r_peak_pct[i, j])
+        row["n_frames"] = int(res.converged.shape[1])
+        row["n_frames_failed"] = int(n_failed[i])
+        if n_failed[i]:
+            status = "not_converged"
+        elif max(row["hip_reserve_peak_pct"], row["knee_reserve_peak_pct"]) > options.reserve_warn_pct:
+            status = "reserves_high"
+        else:
+            status = "ok"
+        row["status"] = status
+        row["solve_time_s"] = solve_time_s
+        out.append(row)
     return out
 
 

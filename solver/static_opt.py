@@ -199,7 +199,7 @@ def _solve(qp: _Columns, reserve_optimal_force_nm, tol_nm: float, max_iter: int)
     def dual_and_grad(bcol, d, lam, x):
         """g(λ) (n,) and ∇g = d − B x (j, n)."""
         r = half_r * lam
-        bx = np.stack([np.einsum("pn,pn->n", bcol[j], x) for j in range(nj)]) + r
+        bx = np.einsum("jpn,pn->jn", bcol, x) + r
         g = np.einsum("pn,pn->n", x, x) + (w_r[:, None] * r * r).sum(0) - (lam * (bx - d)).sum(0)
         return g, d - bx
 
