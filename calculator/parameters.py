@@ -35,6 +35,10 @@ import math
 from dataclasses import dataclass
 from typing import Mapping
 
+#: The designs ``solver report`` (and the app's first screen) compare by default: the reference
+#: study's case-study designs, mono-articular Cb and bi-articular Ec (Bonab et al. 2021).
+DEFAULT_DESIGNS = ("mono:Cb", "bi:Ec")
+
 #: Words meaning "automatic" (``None``) for an optional number (the transmission ratios).
 AUTO_WORDS = ("", "auto", "none")
 

@@ -23,10 +23,10 @@ import polars as pl
 
 from .chain import evaluate
 from .grid import Grid, parse_design
+from .parameters import DEFAULT_DESIGNS
 from .settings import MAX_REGEN_EFFICIENCY, Settings
 from .study import LABEL_LEGEND, StudyParameters, condition_figures, flatten_figures
 
-DEFAULT_DESIGNS = ("mono:Cb", "bi:Ec")
 
 
 def _f(x) -> float | None:

@@ -12,8 +12,7 @@ import argparse
 
 from . import jsonout
 
-from exopareto.calculator.parameters import PARAMETERS, Parameter, parameter
-from exopareto.calculator.report import DEFAULT_DESIGNS
+from exopareto.calculator.parameters import DEFAULT_DESIGNS, PARAMETERS, Parameter, parameter
 from exopareto.calculator.settings import Settings
 
 #: Settings the report sets itself (``--condition``; η is swept from 0 to ``--eta``).
