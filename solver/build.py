@@ -283,14 +283,18 @@ _BLAS_LIMITED = False
 
 
 def limit_blas_threads() -> None:
-    """One BLAS thread in this process (once per process; threadpoolctl). Build workers run one
-    per core already: OpenBLAS's own threads (one per core by default, spin-waiting) would
-    oversubscribe the cores — measured on 2 cores, the default grid took 21.8 s with them and
-    17.8 s without (docs/solver.md "Scaling")."""
+    """One BLAS thread in this worker process (once per process). Build workers run one per core
+    already: OpenBLAS's own threads (one per core by default, spin-waiting) would oversubscribe
+    the cores — measured on 2 cores, the default grid took 21.8 s with them and 17.8 s without
+    (docs/solver.md "Scaling"). The libraries loaded already (numpy's) are limited by
+    threadpoolctl; ``OPENBLAS_NUM_THREADS``/``OMP_NUM_THREADS`` = 1 cover those loaded later
+    (CasADi's Ipopt/MUMPS in dynamic mode), unless the user set them."""
     global _BLAS_LIMITED
     if _BLAS_LIMITED:
         return
     _BLAS_LIMITED = True
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:  # pragma: no cover - a dependency; without it only speed suffers
@@ -305,7 +309,6 @@ def solve_unit(trial: Trial, configs: list[Configuration], options: SolverOption
     Solved in batches of CONFIG_CHUNK configurations, each sampled at the profile gait percents
     right away, so the worker never holds more than one batch's full-frame arrays.
     """
-    limit_blas_threads()
     if geometry is None:
         geometry = worker_geometry(trial, options.variant, options.joint_reactions)
     parts = []
@@ -317,6 +320,12 @@ def solve_unit(trial: Trial, configs: list[Configuration], options: SolverOption
 
 
 def _solve_unit_args(args) -> TrialFrames:
+    return solve_unit(*args)
+
+
+def solve_unit_on_worker(*args) -> TrialFrames:
+    """:func:`solve_unit` on a Dask worker (one BLAS thread: :func:`limit_blas_threads`)."""
+    limit_blas_threads()
     return solve_unit(*args)
 
 
@@ -356,6 +365,7 @@ def _worker_init(parent_pid: int) -> None:
             pass
     if os.getppid() != parent_pid:
         os._exit(1)
+    limit_blas_threads()
 
 
 def make_process_pool(jobs: int):
@@ -469,7 +479,7 @@ def run_units_dask(trials: list[Trial], configs: list[Configuration], options: S
             if i not in geo_futs:
                 geo_futs[i] = client.submit(locked_trial_geometry, trial_futs[i], options.variant,
                                             options.joint_reactions, pure=False)
-            fut = client.submit(solve_unit, trial_futs[i], configs[u.start:u.stop], options, u.first_key,
+            fut = client.submit(solve_unit_on_worker, trial_futs[i], configs[u.start:u.stop], options, u.first_key,
                                 geo_futs[i], pure=False)
             meta[fut.key] = u
             ac.add(fut)

@@ -1,0 +1,154 @@
+"""The solver's fast paths (issue 11) compute the same numbers as the plain formulations they
+replace, on the real data: configurations solved at once vs frames tiled per configuration,
+metabolics broadcast over configurations vs tiled arrays, shared-value transcendentals, one MuJoCo
+pass for geometry and paths vs two, the background store writer's failure handling, and one BLAS
+thread in build workers."""
+
+import numpy as np
+import pytest
+
+from exopareto.datasets import bonab2021
+from exopareto.solver import build, metabolics, static_opt
+from exopareto.solver.grid import standard_grid
+from exopareto.solver.model import get_model
+from exopareto.solver.simulate import SolverOptions, _control_bounds, muscle_parameters, trial_geometry
+
+KEY = ("12", 1, "loaded")
+
+
+@pytest.fixture(scope="module")
+def trial(data_dir):
+    (t,) = bonab2021.load_trials(data_dir, n_frames=500, keys=[KEY])
+    return t
+
+
+@pytest.fixture(scope="module")
+def geometry(trial):
+    return trial_geometry(trial, joint_reactions=False)
+
+
+def test_solve_configurations_equals_tiled_solve_frames(trial, geometry):
+    """Every (configuration, frame) QP solved by solve_configurations equals solve_frames on the
+    frame arrays repeated per configuration — the unique optimum, to round-off — and every frame
+    converges within a handful of Newton iterations (the line search on φ')."""
+    geo = geometry.geo
+    configs = standard_grid()[:20]
+    maps, bounds, _ = _control_bounds(configs, 1000.0)
+    c, n = len(configs), trial.n_frames
+    M = np.stack([trial.hip_moment_nm, trial.knee_moment_nm], 1)
+    fast = static_opt.solve_configurations(geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M, maps, bounds)
+
+    def tile(a):
+        return np.broadcast_to(a[None], (c,) + a.shape).reshape((c * n,) + a.shape[1:])
+
+    plain = static_opt.solve_frames(tile(geo.moment_arm_m), tile(geo.active_force_n), tile(geo.passive_force_n),
+                                    tile(M), np.repeat(maps, n, 0), np.repeat(bounds, n, 0))
+    assert fast.converged.all() and plain.converged.all()
+    assert fast.residual_nm.max() < 1e-9
+    assert np.abs(fast.activation - plain.activation).max() < 1e-12
+    assert np.abs(fast.control - plain.control).max() < 1e-12
+    assert fast.iterations.max() <= 10
+    # bounds respected exactly
+    assert fast.activation.min() >= 0.01 and fast.activation.max() <= 1.0
+    assert np.all(np.abs(fast.control) <= np.repeat(bounds, n, 0) + 1e-15)
+
+
+def test_metabolics_broadcast_equals_tiled_arrays(trial, geometry):
+    """Per-frame inputs (n, m) broadcast against activations (c, n, m) give the rates of the same
+    inputs tiled to (c·n, m), bit for bit in the total; passing the activation array as the
+    excitation too (static mode) equals passing a copy."""
+    geo = geometry.geo
+    params = muscle_parameters()
+    rng = np.random.default_rng(0)       # synthetic activations on the real geometry (not solver output)
+    c, n, m = 3, trial.n_frames, geo.active_force_n.shape[1]
+    act = np.where(rng.random((c, n, m)) < 0.8, 0.01, rng.uniform(0.01, 1.0, (c, n, m)))
+    force = act * geo.active_force_n[None] + geo.passive_force_n[None]
+    l0 = params.optimal_fiber_length_m
+    f_l = geometry.iso_active_force_n / params.max_isometric_force_n
+    common = dict(max_isometric_force_n=params.max_isometric_force_n, optimal_fiber_length_m=l0,
+                  muscle_mass_kg=params.mass_kg, slow_twitch_fraction=params.slow_twitch_fraction)
+    fast = metabolics.umberger2010_rates(
+        act, act, geo.norm_fiber_length[None], (geo.norm_fiber_velocity * l0)[None],
+        act * geo.active_force_n[None], force, active_force_length_multiplier=f_l[None], **common)
+
+    def tile(a):
+        return np.broadcast_to(a, (c, n, m)).reshape(c * n, m)
+
+    plain = metabolics.umberger2010_rates(
+        tile(act).copy(), tile(act), tile(geo.norm_fiber_length), tile(geo.norm_fiber_velocity * l0),
+        tile(act * geo.active_force_n[None]), tile(force), active_force_length_multiplier=tile(f_l), **common)
+    assert fast.total_w.shape == (c, n, m)
+    assert np.array_equal(fast.total_w.reshape(c * n, m), plain.total_w)
+    heat = fast.activation_maintenance_w + fast.shortening_w + fast.minimum_heat_adjustment_w
+    np.testing.assert_allclose(fast.total_w, heat + fast.mechanical_work_w, rtol=1e-12, atol=1e-12)
+
+
+def test_shared_value_transcendentals_equal_the_plain_function():
+    """_elementwise(f, x) == f(x) exactly, whatever the share of the most common value (synthetic)."""
+    rng = np.random.default_rng(1)
+    for share in (0.0, 0.3, 0.6, 0.95, 1.0):
+        x = np.where(rng.random((40, 300)) < share, 0.01, rng.uniform(0.0, 1.0, (40, 300)))
+        for f in (lambda v: v ** 0.6, lambda v: np.tan(0.25 * np.pi * v)):
+            assert np.array_equal(metabolics._elementwise(f, x), f(x))
+
+
+def test_bhargava_half_angle_form_equals_the_probe_formula():
+    """r/(r + (1 − r) tan(πu/4)) is the probe's r sin x/(r sin x + (1 − r)(1 − cos x)), x = πu/2."""
+    u = np.linspace(1e-6, 1.0, 2001)[:, None]
+    r0 = np.array([0.0, 0.2, 0.5, 0.9, 1.0])
+    x = 0.5 * np.pi * u
+    probe = r0 * np.sin(x) / (r0 * np.sin(x) + (1 - r0) * (1 - np.cos(x)))
+    ours = r0 / (r0 + (1 - r0) * np.tan(0.5 * x))
+    np.testing.assert_allclose(ours, probe, rtol=1e-9, atol=1e-12)
+
+
+def test_one_mujoco_pass_equals_geometry_then_paths(trial):
+    """geometry_and_paths (one kinematics + tendon pass per frame) returns exactly geometry() and
+    path_geometry() computed separately."""
+    model = get_model()
+    args = (trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s)
+    geo, paths = model.geometry_and_paths(*args)
+    geo2 = model.geometry(*args)
+    paths2 = model.path_geometry(trial.hip_flexion_rad, trial.knee_angle_rad)
+    for f in ("length_m", "moment_arm_m", "active_force_n", "passive_force_n", "norm_fiber_velocity"):
+        assert np.array_equal(getattr(geo, f), getattr(geo2, f)), f
+    for f in ("com_m", "rotation", "point_m", "point_body", "n_points"):
+        assert np.array_equal(getattr(paths, f), getattr(paths2, f)), f
+
+
+def test_writer_thread_failure_leaves_the_previous_store(tmp_path, data_dir, monkeypatch):
+    """An error while the background writer appends a batch ends the build with that error; the
+    previous store is byte-identical and no temporary file is left."""
+    opts = SolverOptions(n_frames=100)
+    db = tmp_path / "s.duckdb"
+    build.build_db(db, data_dir, options=opts, trial_filter=lambda t: t.key == KEY)
+    before = db.read_bytes()
+    calls = []
+    real = build.store.append_simulations
+
+    def flaky(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise OSError("simulated disk error in the writer thread")
+        return real(*a, **k)
+
+    monkeypatch.setattr(build.store, "append_simulations", flaky)
+    with pytest.raises(OSError, match="simulated disk error"):
+        build.build_db(db, data_dir, options=opts, write_batch=20,
+                       trial_filter=lambda t: t.key in (KEY, ("05", 1, "noload")))
+    assert len(calls) == 2
+    assert db.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.duckdb"]
+
+
+def _blas_threads() -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [i["num_threads"] for i in threadpool_info() if i.get("user_api") == "blas"]
+
+
+def test_pool_workers_use_one_blas_thread():
+    """Build workers run one per core: each limits BLAS to one thread (no oversubscription)."""
+    with build.worker_pool(1) as pool:
+        threads = pool.submit(_blas_threads).result()
+    assert threads and all(t == 1 for t in threads)
