@@ -233,6 +233,10 @@ class TrialGeometry:
     time_s: float = 0.0
     #: the trial's reactions.ReactionGeometry (None if joint reactions are not computed)
     reaction: object | None = None
+    #: per actuator map, the QP solved with the largest admissible bound (filled by the static
+    #: solve; static_opt.solve_configurations ``references``): shared by every configuration
+    #: and work unit of the trial solved in this process
+    qp_references: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 def trial_geometry(trial: Trial, variant: str = DEFAULT_VARIANT, joint_reactions: bool = False) -> TrialGeometry:
@@ -296,7 +300,7 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
             geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M, maps, bounds,
             actuator_optimal_force_nm=options.actuator_optimal_force_nm,
             reserve_optimal_force_nm=options.reserve_optimal_force_nm,
-            min_activation=options.min_activation,
+            min_activation=options.min_activation, references=geometry.qp_references,
         )
         act = sol.activation.reshape(c, n, m)
         excitation = act                      # static optimisation: no activation dynamics

@@ -121,6 +121,7 @@ def solve_configurations(
     min_activation: float = MIN_ACTIVATION,
     tol_nm: float = 1e-9,
     max_iter: int = 60,
+    references: dict | None = None,
 ) -> QPSolution:
     """The QP of n frames for each of c device configurations at once: the same as
     :func:`solve_frames` on the frame arrays repeated c times with each configuration's map and
@@ -133,6 +134,13 @@ def solve_configurations(
         :func:`solve_frames`.
     actuator_map : (c, k, j) each configuration's actuator map.
     control_bound : (c, k) each configuration's |u| bound (0 = no actuator).
+    references : optional cache (a dict, filled here) of :func:`reference_solution` per actuator
+        map. With it, a frame of a torque-limited configuration whose map's reference solution
+        (|u| ≤ 1, the largest admissible bound) already satisfies the configuration's bound *is*
+        that configuration's solution — the same objective minimised over a smaller feasible set
+        that still contains the larger set's optimum — and is copied (``iterations`` 0) instead of
+        solved. Only the frames where a bound binds are iterated. The result does not depend on
+        which configurations are solved together (the reference problem is fixed per map).
     """
     R = np.asarray(moment_arm_m, float)
     n, m, nj = R.shape
@@ -147,11 +155,58 @@ def solve_configurations(
     b_frames = R.transpose(2, 1, 0) * fa.T                                     # (j, m, n)
     d_frames = (np.asarray(joint_moment_nm, float)
                 - np.einsum("nij,ni->nj", R, np.asarray(passive_force_n, float))).T   # (j, n)
-    qp = _columns(np.broadcast_to(b_frames[:, :, None, :], (nj, m, c, n)).reshape(nj, m, c * n),
-                  np.broadcast_to(d_frames[:, None, :], (nj, c, n)).reshape(nj, c * n), m, k, min_activation)
-    qp.bcol[:, m:, :].reshape(nj, k, c, n)[...] = (actuator_optimal_force_nm * A.transpose(2, 1, 0))[..., None]
-    qp.lo[m:].reshape(k, c, n)[...] = -ub.T[..., None]
-    qp.hi[m:].reshape(k, c, n)[...] = ub.T[..., None]
+    qp_kw = dict(actuator_optimal_force_nm=actuator_optimal_force_nm, reserve_optimal_force_nm=reserve_optimal_force_nm,
+                 min_activation=min_activation, tol_nm=tol_nm, max_iter=max_iter)
+    # Which (configuration, frame) rows must be iterated; the others are copied from a reference.
+    solve_row = np.ones((c, n), dtype=bool)
+    refs: list = [None] * c
+    if references is not None and k:
+        for i in range(c):
+            if not np.any(ub[i] > 0) or np.any(ub[i] > 1.0):
+                continue                       # no actuator (nothing to share) / outside the reference
+            key = (A[i].tobytes(), actuator_optimal_force_nm, reserve_optimal_force_nm,
+                   np.asarray(min_activation, float).tobytes(), tol_nm)
+            ref = references.get(key)
+            if ref is None:
+                ref = references[key] = _solve_rows(b_frames, d_frames, A[i:i + 1], np.ones((1, k)),
+                                                    np.zeros(n, int), np.arange(n), **qp_kw)
+            refs[i] = ref
+            solve_row[i] = ~(ref.converged & np.all(np.abs(ref.control) <= ub[i], axis=1))
+    ci, fi = np.nonzero(solve_row)
+    if ci.size == c * n:
+        return _solve_rows(b_frames, d_frames, A, ub, ci, fi, **qp_kw)
+    sol = _solve_rows(b_frames, d_frames, A, ub, ci, fi, **qp_kw) if ci.size else None
+    # assemble: iterated rows from sol, the rest from their configuration's reference
+    proto = next(r for r in refs if r is not None)
+    out = {name: np.empty((c * n,) + getattr(proto, name).shape[1:], getattr(proto, name).dtype)
+           for name in ("activation", "control", "reserve_nm", "residual_nm", "iterations", "converged",
+                        "multipliers", "fallback")}
+    rows = ci * n + fi
+    if sol is not None:
+        for name in out:
+            out[name][rows] = getattr(sol, name)
+    for i in range(c):
+        copy = ~solve_row[i]
+        if not copy.any():
+            continue
+        rows_i = i * n + np.flatnonzero(copy)
+        ref = refs[i]
+        for name in out:
+            out[name][rows_i] = getattr(ref, name)[copy] if name != "iterations" else 0
+    return QPSolution(**out)
+
+
+def _solve_rows(b_frames: np.ndarray, d_frames: np.ndarray, A: np.ndarray, ub: np.ndarray, ci: np.ndarray,
+                fi: np.ndarray, *, actuator_optimal_force_nm: float, reserve_optimal_force_nm, min_activation,
+                tol_nm: float, max_iter: int) -> QPSolution:
+    """The QPs of the rows (configuration ``ci``, frame ``fi``): frame data (j, m, n) / (j, n),
+    configurations' maps (c, k, j) and bounds (c, k)."""
+    nj, m, _ = b_frames.shape
+    k = ub.shape[1]
+    qp = _columns(b_frames[:, :, fi], d_frames[:, fi], m, k, min_activation)
+    qp.bcol[:, m:, :] = actuator_optimal_force_nm * A.transpose(2, 1, 0)[:, :, ci]
+    qp.lo[m:] = -ub.T[:, ci]
+    qp.hi[m:] = ub.T[:, ci]
     return _solve(qp, reserve_optimal_force_nm, tol_nm, max_iter)
 
 

@@ -152,3 +152,31 @@ def test_pool_workers_use_one_blas_thread():
     with build.worker_pool(1) as pool:
         threads = pool.submit(_blas_threads).result()
     assert threads and all(t == 1 for t in threads)
+
+
+def test_reference_shortcut_equals_solving_every_frame(trial, geometry):
+    """Frames of torque-limited configurations whose bound does not bind in the map's reference
+    solution are copied, not iterated: the result equals solving every frame (the unique optimum),
+    most limited frames are copied on the real trial, and it is the same whichever configurations
+    are solved together (different chunkings, one cache: equal to round-off, ~1e-15 — numpy's
+    reductions may sum in another order for another batch width)."""
+    geo = geometry.geo
+    configs = standard_grid()
+    maps, bounds, _ = _control_bounds(configs, 1000.0)
+    M = np.stack([trial.hip_moment_nm, trial.knee_moment_nm], 1)
+    args = (geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M)
+    plain = static_opt.solve_configurations(*args, maps, bounds)
+    cache: dict = {}
+    fast = static_opt.solve_configurations(*args, maps, bounds, references=cache)
+    assert len(cache) == 2                       # one reference per distinct map (identity, bi)
+    assert fast.converged.all() and fast.residual_nm.max() < 1e-9
+    assert np.abs(fast.activation - plain.activation).max() < 1e-9
+    assert np.abs(fast.control - plain.control).max() < 1e-9
+    limited = np.array([c.hip_limit_nm is not None for c in configs])
+    copied = (fast.iterations.reshape(len(configs), -1) == 0)[limited]
+    assert copied.mean() > 0.3                   # the shortcut is used (≈ 60 % here)
+    parts = [static_opt.solve_configurations(*args, maps[i:i + 7], bounds[i:i + 7], references=cache)
+             for i in range(0, len(configs), 7)]
+    assert np.abs(np.concatenate([p.activation for p in parts]) - fast.activation).max() < 1e-12
+    assert np.abs(np.concatenate([p.control for p in parts]) - fast.control).max() < 1e-12
+    assert np.array_equal(np.concatenate([p.iterations for p in parts]) == 0, fast.iterations == 0)
