@@ -473,6 +473,14 @@ class MuscleModel:
         d.qpos[self._knee_qadr] = knee_rad
         d.qpos[self._kc_yq] = self._kc_y0 + coupling_value(self._kc_coeffs, knee_rad - self._kc_x0)
 
+    def _postures(self, hip: np.ndarray, knee: np.ndarray) -> np.ndarray:
+        """qpos (n, nq) of n frames, as :meth:`_set_posture` sets them (vectorised)."""
+        q = np.repeat(self._qpos_base[None], hip.size, axis=0)
+        q[:, self._hip_qadr] = hip
+        q[:, self._knee_qadr] = knee
+        q[:, self._kc_yq] = self._kc_y0 + coupling_value(self._kc_coeffs, (knee - self._kc_x0)[:, None])
+        return q
+
     def _transmission(self) -> None:
         """Kinematics → tendon lengths and Jacobians → actuator length and (dense) moments."""
         mujoco = _mujoco()
@@ -553,13 +561,15 @@ class MuscleModel:
         """
         return self._geometry(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, paths=False)[0]
 
-    def geometry_and_paths(self, hip_rad, knee_rad, hip_speed_rad_s=None,
-                           knee_speed_rad_s=None) -> tuple[MuscleGeometry, PathGeometry]:
-        """:meth:`geometry` and :meth:`path_geometry` of the same frames from one MuJoCo
-        kinematics + tendon pass per frame (the same numbers as the two calls)."""
-        return self._geometry(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, paths=True)
+    def geometry_and_paths(self, hip_rad, knee_rad, hip_speed_rad_s=None, knee_speed_rad_s=None,
+                           *, paths: bool = True) -> tuple[MuscleGeometry, PathGeometry | None, np.ndarray]:
+        """:meth:`geometry`, :meth:`path_geometry` (None unless ``paths``) and the isometric
+        active tension per unit activation (n, m), N (``muscle_forces(length, 0)[0]``) of the
+        same frames, from one MuJoCo kinematics + tendon pass per frame (the same numbers as the
+        separate calls)."""
+        return self._geometry(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, paths=paths, isometric=True)
 
-    def _geometry(self, hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, *, paths: bool):
+    def _geometry(self, hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, *, paths: bool, isometric: bool = False):
         hip, knee, hip_speed, knee_speed = self._check_inputs(
             hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s)
         n, nm = hip.size, len(self.muscles)
@@ -570,8 +580,9 @@ class MuscleModel:
         hip_dof, knee_dof, kc_ydof = self._hip_dof, self._knee_dof, self._kc_ydof
         slopes = coupling_slope(self._kc_coeffs[:, None, :], (knee - self._kc_x0)[:, None])  # (n, k)
         rec = _PathRecorder(self, n) if paths else None
+        qpos = self._postures(hip, knee)
         for k in range(n):
-            self._set_posture(hip[k], knee[k])
+            d.qpos[:] = qpos[k]
             self._transmission()
             rows = dense[ids]
             length[k] = d.actuator_length[ids]
@@ -580,7 +591,8 @@ class MuscleModel:
             if rec is not None:
                 rec.record(k, d)
         velocity = dldq[:, :, 0] * hip_speed[:, None] + dldq[:, :, 1] * knee_speed[:, None]
-        active, passive = self.muscle_forces(length, velocity)
+        forces = self.muscle_forces(length, velocity, isometric=isometric)
+        active, passive = forces[0], forces[1]
         geo = MuscleGeometry(
             length_m=length,
             velocity_m_s=velocity,
@@ -590,7 +602,8 @@ class MuscleModel:
             active_force_n=active,
             passive_force_n=passive,
         )
-        return geo, (rec.finish() if rec is not None else None)
+        path = rec.finish() if rec is not None else None
+        return (geo, path, forces[2]) if isometric else (geo, path)
 
     # ------------------------------------------------------------------ joint-reaction geometry
     def _path_structure(self):
@@ -704,13 +717,17 @@ class MuscleModel:
         """Inverse of :meth:`normalized_length`: L = lengthrange₀ + (l̃ − range₀)·L0 (m)."""
         return self.lengthrange_m[:, 0] + (np.asarray(norm_length) - self.operating_range[:, 0]) * self.l0_m
 
-    def muscle_forces(self, length_m, velocity_m_s) -> tuple[np.ndarray, np.ndarray]:
+    def muscle_forces(self, length_m, velocity_m_s, *, isometric: bool = False):
         """(active tension per unit activation, passive tension), N, arrays (n, m), both ≥ 0.
 
         MuJoCo's own rigid-tendon muscle (``mju_muscleGain``, ``mju_muscleBias``), evaluated in C
         by ``mj_fwdActuation`` at activation 1 (gain + bias) and 0 (bias). MuJoCo's forces are
         negative for a pulling muscle; they are negated here. ``length_m``/``velocity_m_s`` are
         musculotendon length (m) and lengthening velocity (m/s), shape (n, m).
+
+        ``isometric=True`` also returns, third, the active tension per unit activation at the same
+        lengths and zero velocity (one more evaluation per frame; MuJoCo's bias depends on length
+        only, so it is shared) — exactly ``muscle_forces(length_m, 0)[0]``.
         """
         mujoco = _mujoco()
         length = np.asarray(length_m, dtype=float)
@@ -723,6 +740,7 @@ class MuscleModel:
         n = length.shape[0]
         total = np.empty((n, nm))
         bias = np.empty((n, nm))
+        total0 = np.empty((n, nm)) if isometric else None
         d.ctrl[:] = 0.0
         for k in range(n):
             d.actuator_length[ids] = length[k]
@@ -730,12 +748,18 @@ class MuscleModel:
             d.act[actadr] = 1.0
             mujoco.mj_fwdActuation(m, d)
             total[k] = d.actuator_force[ids]
+            if isometric:
+                d.actuator_velocity[ids] = 0.0
+                mujoco.mj_fwdActuation(m, d)
+                total0[k] = d.actuator_force[ids]
             d.act[actadr] = 0.0
             mujoco.mj_fwdActuation(m, d)
             bias[k] = d.actuator_force[ids]
         # Tensions are ≥ 0 by construction; clip only round-off (|x| < 1e-9 N).
         active = np.maximum(-(total - bias), 0.0)
         passive = np.maximum(-bias, 0.0)
+        if isometric:
+            return active, passive, np.maximum(-(total0 - bias), 0.0)
         return active, passive
 
     def info(self) -> dict:

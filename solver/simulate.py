@@ -251,13 +251,9 @@ def trial_geometry(trial: Trial, variant: str = DEFAULT_VARIANT, joint_reactions
     t0 = time.perf_counter()
     model = get_model(variant)
     args = (trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s)
-    reaction = None
-    if joint_reactions:     # one MuJoCo pass per frame for both
-        geo, paths = model.geometry_and_paths(*args)
-        reaction = reactions.reaction_geometry(trial, paths)
-    else:
-        geo = model.geometry(*args)
-    iso, _ = model.muscle_forces(geo.length_m, np.zeros_like(geo.length_m))
+    # one MuJoCo pass per frame: geometry, isometric forces and (for the reactions) muscle paths
+    geo, paths, iso = model.geometry_and_paths(*args, paths=joint_reactions)
+    reaction = reactions.reaction_geometry(trial, paths) if joint_reactions else None
     return TrialGeometry(geo, iso, time.perf_counter() - t0, reaction)
 
 

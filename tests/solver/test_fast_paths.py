@@ -103,12 +103,13 @@ def test_bhargava_half_angle_form_equals_the_probe_formula():
 
 
 def test_one_mujoco_pass_equals_geometry_then_paths(trial):
-    """geometry_and_paths (one kinematics + tendon pass per frame) returns exactly geometry() and
-    path_geometry() computed separately."""
+    """geometry_and_paths (one kinematics + tendon pass per frame) returns exactly geometry(),
+    path_geometry() and the zero-velocity muscle forces computed separately."""
     model = get_model()
     args = (trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s)
-    geo, paths = model.geometry_and_paths(*args)
+    geo, paths, iso = model.geometry_and_paths(*args)
     geo2 = model.geometry(*args)
+    assert np.array_equal(iso, model.muscle_forces(geo2.length_m, np.zeros_like(geo2.length_m))[0])
     paths2 = model.path_geometry(trial.hip_flexion_rad, trial.knee_angle_rad)
     for f in ("length_m", "moment_arm_m", "active_force_n", "passive_force_n", "norm_fiber_velocity"):
         assert np.array_equal(getattr(geo, f), getattr(geo2, f)), f
