@@ -109,8 +109,18 @@ class DesignSummary:
 
     def to_frame(self) -> pl.DataFrame:
         """The summary as a polars frame (columns :data:`COLUMNS`; NaN → null)."""
-        data = {k: getattr(self, k) for k in COLUMNS}
-        return pl.DataFrame(data, schema=FRAME_SCHEMA).fill_nan(None)
+        return pl.DataFrame([_series(k, getattr(self, k)) for k in COLUMNS])
+
+
+def _series(name: str, values) -> pl.Series:
+    """One column of :meth:`DesignSummary.to_frame`: dtype :data:`FRAME_SCHEMA`, NaN → null.
+
+    Float columns are built from numpy with ``nan_to_null`` (what ``fill_nan(None)`` on the
+    frame gave, without a lazy query per update)."""
+    dtype = FRAME_SCHEMA[name]
+    if dtype == pl.Float64:
+        return pl.Series(name, np.asarray(values, float), dtype=dtype, nan_to_null=True)
+    return pl.Series(name, values, dtype=dtype)
 
 
 #: Columns of :meth:`DesignSummary.to_frame`, in order.
@@ -172,13 +182,17 @@ def summary_values(cg: ConditionGrid, t: TrialResults, settings=None) -> dict[st
     study's configuration means); ideal devices always use every trial. Without: plain mean and
     sample SD (:mod:`exopareto.calculator.stats`).
     """
-    if settings is None:
-        m, sd = stats.nanmean, stats.nansd
-        mt, sdt = m, sd
-    else:
-        m, sd = _settings_stats(cg, settings, tukey=False)
-        mt, sdt = _settings_stats(cg, settings, tukey=True)
     red = cg.q["metabolic_reduction_pct"]
+    # every (c, t) array averaged below, computed in two stacked batches (one call each instead
+    # of one per array: the per-call overhead was most of the app's recompute time)
+    plain = (cg.q["metabolic_w_per_kg"], t.penalty_waist_w_per_kg, t.penalty_thigh_w_per_kg,
+             t.penalty_shank_w_per_kg, cg.hip_abs, cg.knee_abs, cg.neg, cg.pos, cg.max_pos,
+             t.maf_w_per_kg, t.maf_regen_w_per_kg, t.transmission_hip, t.transmission_knee,
+             t.thigh_inertia_kg_m2, t.shank_inertia_kg_m2)
+    filtered = (red, t.penalty_w_per_kg, t.reduction_penalised_pct, t.reduction_unpowered_pct,
+                t.efficiency_loss_pct, t.regen_improvement_pct, cg.power, t.power_regen_w_per_kg)
+    m, sd = _batch_stats(cg, settings, plain, tukey=False)
+    mt, sdt = _batch_stats(cg, settings, filtered, tukey=True)
     n = cg.n_configs
     return dict(
         condition=[cg.condition] * n, device=cg.devices.astype(str).tolist(),
@@ -210,27 +224,51 @@ def summary_values(cg: ConditionGrid, t: TrialResults, settings=None) -> dict[st
         ratio_below_one=np.any((t.transmission_hip < 1.0) | (t.transmission_knee < 1.0), axis=-1))
 
 
-def _settings_stats(cg: ConditionGrid, settings, tukey: bool):
-    """(mean, sd) functions over trials per the settings' statistics choices (see
-    :func:`summary_values`); ``tukey`` applies the outlier filter (when the settings ask for it)
-    to the torque-limited rows."""
-    from .study import mean_sd
+def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool):
+    """(mean, sd) lookup functions over trials (last axis) for ``arrays``, per the settings'
+    statistics choices (see :func:`summary_values`); ``tukey`` applies the outlier filter (when
+    the settings ask for it) to the torque-limited rows of the 2-D arrays.
 
-    ddof = 0 if settings.sd_denominator == "n" else 1
-    rows = (~np.asarray(cg.is_ideal, bool))[:, None] if tukey and settings.outlier_filter == "tukey" else None
+    Arrays of one shape are stacked and reduced in one call: every statistic is computed per row
+    along the last axis, so each value is the same as from the array on its own
+    (tests/calculator/test_calculator.py checks this bit for bit). An array not in ``arrays`` is
+    computed on its own when asked for.
+    """
+    from .study import mean_sd, tukey_filter
+
+    if settings is None:
+        def stat(x, two_d):  # plain mean and sample SD
+            return stats.nanmean(x), stats.nansd(x)
+    else:
+        ddof = 0 if settings.sd_denominator == "n" else 1
+        rows = (~np.asarray(cg.is_ideal, bool))[:, None] if tukey and settings.outlier_filter == "tukey" else None
+
+        def stat(x, two_d):
+            if rows is not None and two_d:
+                x = np.where(rows, tukey_filter(x), x)
+            return mean_sd(x, ddof)
+
+    groups: dict[tuple, list] = {}
+    for x in arrays:
+        arr = np.asarray(x, float)
+        groups.setdefault(arr.shape, []).append((id(x), arr))
     cache: dict[int, tuple] = {}
+    for shape, items in groups.items():
+        if len(shape) == 2 and len(items) > 1:
+            mean, sd = stat(np.stack([arr for _, arr in items]), True)
+            for k, (key, _arr) in enumerate(items):
+                cache[key] = (mean[k], sd[k])
+        else:
+            for key, arr in items:
+                cache[key] = stat(arr, arr.ndim == 2)
+    keep = list(arrays)  # the ids above stay valid while the arrays are alive
 
     def both(x):
         key = id(x)
         if key not in cache:
             arr = np.asarray(x, float)
-            if rows is None or arr.ndim != 2:
-                cache[key] = (x, mean_sd(arr, ddof))
-            else:
-                from .study import tukey_filter
-
-                filtered = np.where(rows, tukey_filter(arr), arr)
-                cache[key] = (x, mean_sd(filtered, ddof))
-        return cache[key][1]
+            cache[key] = stat(arr, arr.ndim == 2)
+            keep.append(x)
+        return cache[key]
 
     return (lambda x: both(x)[0]), (lambda x: both(x)[1])
