@@ -26,8 +26,8 @@ from exopareto.app.export import export_table
 from exopareto.app.messages import DesignChosen, InputRefused, SettingEdited, SourceChosen
 from exopareto.app.overrides import ViewOptions
 from exopareto.app.profile_view import profile_title, profile_view
-from exopareto.app.session import (REDUCTION_LEGEND, Timing, default_designs, difference_text, load_source,
-                                   open_session, ratio_warning, status_text)
+from exopareto.app.session import (REDUCTION_LEGEND, Timing, default_designs, difference_text, legend_text,
+                                   load_source, open_session, status_text)
 from exopareto.app.store_check import StoreProblem, check_store, checksum_warning, unreadable
 from exopareto.app.widgets.config_table import ConfigTable
 from exopareto.app.widgets.help_screen import HelpScreen
@@ -103,8 +103,9 @@ class MainScreen(Screen):
         self.timing.record(t0, t1, t2, time.perf_counter())
         self.difference = difference_text(self.result, self.view.design_a, self.view.design_b)
         self._update_status()
-        flag = ratio_warning(self.results)
-        self.query_one("#legend", Static).update(REDUCTION_LEGEND if flag is None else f"⚠ {flag} · {REDUCTION_LEGEND}")
+        legend, text = self.query_one("#legend", Static), legend_text(self.results)
+        if legend.content != text:  # only a new text: each legend update re-lays out the screen
+            legend.update(text)
 
     def _draw_pareto(self) -> None:
         if self.results is not None:

@@ -173,6 +173,13 @@ def ratio_warning(frame: pl.DataFrame) -> str | None:
     return f"N < 1 (motor peak torque above the actuator limit): {', '.join(names[:6])}{more}"
 
 
+def legend_text(frame: pl.DataFrame) -> str:
+    """The line under the table: :data:`REDUCTION_LEGEND`, after the N < 1 flag
+    (:func:`ratio_warning`) when there is one."""
+    flag = ratio_warning(frame)
+    return REDUCTION_LEGEND if flag is None else f"⚠ {flag} · {REDUCTION_LEGEND}"
+
+
 def difference_text(result: DesignResult | None, a: tuple[str, str] | None,
                     b: tuple[str, str] | None) -> str | None:
     """B − A reduction and penalised reduction [percentage points]: mean ± SD over per-subject

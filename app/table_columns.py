@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Mapping, Sequence
 
 
 def _num(decimals: int) -> Callable[[object], str]:
@@ -88,3 +88,18 @@ def _cell(col: Column, row: dict) -> str:
         if sd is not None and not (isinstance(sd, float) and math.isnan(sd)):
             text = f"{text}±{col.fmt(sd)}"
     return text
+
+
+def _missing(v: object) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v))
+
+
+def column_texts(col: Column, data: Mapping[str, Sequence]) -> list[str]:
+    """The text of every cell of ``col`` from the result columns ``data`` (column name → values,
+    e.g. ``frame.to_dict(as_series=False)``); the same text as :func:`_cell` gives row by row.
+    A column missing from ``data`` shows as missing ('–' for numbers)."""
+    n = len(next(iter(data.values()))) if data else 0
+    texts = [col.fmt(v) for v in data.get(col.value, [None] * n)]
+    if col.sd is None or col.sd not in data:
+        return texts
+    return [t if t == "–" or _missing(sd) else f"{t}±{col.fmt(sd)}" for t, sd in zip(texts, data[col.sd])]

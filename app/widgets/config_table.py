@@ -16,7 +16,9 @@ from textual.widgets import DataTable
 from exopareto.app.messages import DesignChosen
 from exopareto.app.table_columns import (  # noqa: F401 - re-exported for the app and tests
     ALL_FRONT_MARK, COLUMN_BY_KEY, COLUMNS, DESIGN_STYLE, FRONT_STYLE, NEEDED, SORTABLE, Column,
-    _cell, row_key)
+    _cell, column_texts, row_key)
+
+Spec = tuple[str, str, str]  # (text, style, justify) of one cell
 
 
 
@@ -29,6 +31,8 @@ class ConfigTable(DataTable):
         Binding("s", "cycle_sort", "Sort"),
         Binding("r", "reverse_sort", "Reverse"),
     ]
+    _hold_refresh = False   # True while cells are updated in place (:meth:`_update_in_place`)
+    _refresh_held = False   # a refresh was asked for meanwhile
 
     def __init__(self, **kwargs) -> None:
         super().__init__(cursor_type="row", zebra_stripes=True, **kwargs)
@@ -38,7 +42,7 @@ class ConfigTable(DataTable):
         self.sort_descending = False
         self.designs: dict[str, tuple[str, str] | None] = {"A": None, "B": None}
         self._keys: list[str] = []          # row keys in display order
-        self._texts: dict[str, list[tuple[str, str, str]]] = {}  # cell specs shown per row key
+        self._texts: dict[str, list[Spec]] = {}  # cell specs shown per row key
 
     def on_mount(self) -> None:
         for col in COLUMNS:
@@ -67,51 +71,81 @@ class ConfigTable(DataTable):
             return frame
         return frame.sort(col, descending=self.sort_descending, nulls_last=True, maintain_order=True)
 
-    def _mark(self, row: dict) -> tuple[str, str, str]:
-        device, label = row["device"], row["label"]
+    def _mark(self, device: str, label: str, front: object, front_all: object) -> Spec:
         tags = [s for s, d in self.designs.items() if d == (device, label)]
         if tags:
             return "".join(tags), DESIGN_STYLE[tags[0]], "left"
-        mark = ("★" if row.get("front") else "") + (ALL_FRONT_MARK if row.get("front_all") else "")
-        return mark, FRONT_STYLE, "left"
+        return ("★" if front else "") + (ALL_FRONT_MARK if front_all else ""), FRONT_STYLE, "left"
 
-    def _specs(self, row: dict) -> list[tuple[str, str, str]]:
-        """(text, style, justify) of every cell of ``row`` (cheap to build and compare)."""
-        front = bool(row.get("front"))
-        ideal = row["label"] == "ideal"
-        dim = "italic dim" if ideal else ""
-        name_style = FRONT_STYLE if front else dim
-        out: list[tuple[str, str, str]] = []
+    def _specs(self, data: dict[str, list]) -> list[list[Spec]]:
+        """(text, style, justify) of every cell, per row, from the result columns ``data``
+        (column name → values in display order); built column by column (cheap to build and
+        compare)."""
+        n = len(data["device"])
+        none = [None] * n
+        front, front_all = data.get("front", none), data.get("front_all", none)
+        dim = ["italic dim" if lab == "ideal" else "" for lab in data["label"]]
+        name_style = [FRONT_STYLE if f else d for f, d in zip(front, dim)]
+        columns: list[list[Spec]] = []
         for col in COLUMNS:
             if col.key == "mark":
-                out.append(self._mark(row))
-            elif col.key in ("device", "label"):
-                out.append((_cell(col, row), name_style, "left"))
+                columns.append([self._mark(*r) for r in zip(data["device"], data["label"], front, front_all)])
+                continue
+            texts = column_texts(col, data)
+            if col.key in ("device", "label"):
+                columns.append([(t, st, "left") for t, st in zip(texts, name_style)])
             else:
-                out.append((_cell(col, row), dim, "right"))
-        return out
+                columns.append([(t, st, "right") for t, st in zip(texts, dim)])
+        return [list(row) for row in zip(*columns)]
 
     @staticmethod
-    def _text(spec: tuple[str, str, str]) -> Text:
+    def _text(spec: Spec) -> Text:
         return Text(spec[0], style=spec[1], justify=spec[2])  # type: ignore[arg-type]
+
+    def refresh(self, *regions, **kwargs):
+        """Widget.refresh, held back to one call while :meth:`_rebuild` updates cells in place
+        (``DataTable.update_cell`` refreshes the whole table on every call)."""
+        if self._hold_refresh and not regions and not kwargs:
+            self._refresh_held = True
+            return self
+        return super().refresh(*regions, **kwargs)
 
     def _rebuild(self) -> None:
         """Show ``self._frame`` in the current sort order.
 
         Fast path (the usual case of an input change): when the rows come out in the same order,
         only the cells whose text or style changed are updated in place (widening a column when
-        needed); otherwise the rows are rebuilt and the cursor stays on the same configuration.
+        needed), with one repaint of the table for all of them; otherwise the rows are rebuilt
+        and the cursor stays on the same configuration.
         """
         if self._frame is None:
             return
         shown = self._sorted(self._frame)
         self._shown = shown
-        rows = list(shown.select([c for c in NEEDED if c in shown.columns]).iter_rows(named=True))
-        keys = [row_key(r["device"], r["label"]) for r in rows]
+        data = shown.select([c for c in NEEDED if c in shown.columns]).to_dict(as_series=False)
+        keys = [row_key(d, lab) for d, lab in zip(data["device"], data["label"])]
+        specs = self._specs(data)
         if keys == self._keys:
-            for key, row in zip(keys, rows):
+            self._update_in_place(keys, specs)
+            return
+        cursor_key = None
+        if self.row_count and self.is_valid_row_index(self.cursor_row):
+            cursor_key = self.coordinate_to_cell_key((self.cursor_row, 0)).row_key.value
+        self.clear()
+        self._texts = {}
+        for key, row in zip(keys, specs):
+            self._texts[key] = row
+            self.add_row(*(self._text(sp) for sp in row), key=key)
+        self._keys = keys
+        if cursor_key is not None and cursor_key in self.rows:
+            self.move_cursor(row=self.get_row_index(cursor_key), animate=False)
+
+    def _update_in_place(self, keys: list[str], specs: list[list[Spec]]) -> None:
+        """Update the cells whose spec changed; one table refresh at the end."""
+        self._hold_refresh, self._refresh_held = True, False
+        try:
+            for key, new in zip(keys, specs):
                 old = self._texts[key]
-                new = self._specs(row)
                 if new == old:
                     continue
                 for col, o, n in zip(COLUMNS, old, new):
@@ -120,19 +154,10 @@ class ConfigTable(DataTable):
                         wider = column.auto_width and len(n[0]) > column.content_width
                         self.update_cell(key, col.key, self._text(n), update_width=wider)
                 self._texts[key] = new
-            return
-        cursor_key = None
-        if self.row_count and self.is_valid_row_index(self.cursor_row):
-            cursor_key = self.coordinate_to_cell_key((self.cursor_row, 0)).row_key.value
-        self.clear()
-        self._texts = {}
-        for key, row in zip(keys, rows):
-            specs = self._specs(row)
-            self._texts[key] = specs
-            self.add_row(*(self._text(sp) for sp in specs), key=key)
-        self._keys = keys
-        if cursor_key is not None and cursor_key in self.rows:
-            self.move_cursor(row=self.get_row_index(cursor_key), animate=False)
+        finally:
+            self._hold_refresh = False
+        if self._refresh_held:
+            self.refresh()
 
     # ---- sorting ----------------------------------------------------------------------------
     def sort_by(self, key: str | None, descending: bool | None = None) -> None:
