@@ -540,6 +540,76 @@ async def test_one_evaluation_per_update_and_difference_from_it(synthetic_db, mo
         assert f"red. vs unpowered {d.diff_mean:+.1f}±{d.diff_sd:.1f}" in status
 
 
+def expected_cells(frame: pl.DataFrame, designs: dict) -> dict[str, list[tuple[str, str]]]:
+    """(text, style) of every cell per row key, formatted row by row from a calculator frame with
+    the column formatters (``table_columns._cell``) — independent of the table's column-wise path."""
+    from exopareto.app.table_columns import (ALL_FRONT_MARK, COLUMNS, DESIGN_STYLE, FRONT_STYLE,
+                                             _cell)
+
+    out = {}
+    for row in frame.iter_rows(named=True):
+        dim = "italic dim" if row["label"] == "ideal" else ""
+        tags = [s for s, d in designs.items() if d == (row["device"], row["label"])]
+        cells = []
+        for col in COLUMNS:
+            if col.key == "mark":
+                cells.append(("".join(tags), DESIGN_STYLE[tags[0]]) if tags else
+                             (("★" if row["front"] else "") + (ALL_FRONT_MARK if row["front_all"] else ""),
+                              FRONT_STYLE))
+            elif col.key in ("device", "label"):
+                cells.append((_cell(col, row), FRONT_STYLE if row["front"] else dim))
+            else:
+                cells.append((_cell(col, row), dim))
+        out[row_key(row["device"], row["label"])] = cells
+    return out
+
+
+async def test_table_cells_equal_the_calculator_after_in_place_updates_real_data(reference_db, monkeypatch):
+    """Real data (reference grid): after every input change the table is updated in place (no
+    rebuild), and every cell's text and style equals the calculator's result for the same settings,
+    evaluated afresh and formatted row by row; also after a rebuild (condition) and a sort."""
+    rebuilds = []
+    clear = ConfigTable.clear
+    monkeypatch.setattr(ConfigTable, "clear", lambda self, *a, **k: (rebuilds.append(1), clear(self, *a, **k))[1])
+    app = ExoParetoApp(reference_db)
+    async with app.run_test(size=(180, 52)) as pilot:
+        await settle(pilot)
+        main = app.screen
+        table = main.table
+        grid = cgrid.load_grid(reference_db, "reference")
+
+        def check(label: str) -> None:
+            expect = chain.evaluate(grid, main.settings)
+            assert main.results.equals(expect, null_equal=True), label
+            shown = table.shown_frame
+            cells = expected_cells(shown, table.designs)
+            keys = [r.key.value for r in table.ordered_rows]
+            assert keys == [row_key(d, lab) for d, lab in zip(shown["device"], shown["label"])], label
+            for key in keys:
+                got = [(str(c), str(c.style)) for c in table.get_row(key)]
+                assert got == cells[key], (label, key)
+        check("start")
+        n0 = len(rebuilds)
+        for field, text in (("regen_efficiency", "40"), ("motor_mass_kg", "0.8"),
+                            ("rotor_inertia_kg_m2", "0.0009"), ("thigh_length_m", "0.38"),
+                            ("motor_peak_torque_nm", "0.01"), ("transmission_ratio_hip", "30"),
+                            ("regen_efficiency", "0")):
+            gen = main.timing.generation
+            await paste_into(pilot, app, field, text)
+            assert main.timing.generation == gen + 1, field
+            check(f"{field}={text}")
+        assert len(rebuilds) == n0          # the numbers changed in place
+        await pilot.press("c")               # no load → loaded: other rows, rebuilt
+        await settle(pilot)
+        assert main.settings.condition == "loaded"
+        check("loaded")
+        table.sort_by("reduction_pen", descending=True)
+        await settle(pilot)
+        check("sorted")
+        await paste_into(pilot, app, "motor_mass_kg", "0.2")
+        check("sorted, motor mass 0.2")
+
+
 # --------------------------------------------------------------------------------------------
 # joint reaction forces (issue 12)
 

@@ -374,3 +374,64 @@ def test_mean_profile_over_trials():
     assert pct.tolist() == [0.0, 1.0] and m.tolist() == [2.0, 5.0]
     assert np.allclose(sd, [np.sqrt(2.0), np.sqrt(8.0)])
     assert all(a.size == 0 for a in mean_profile(f.head(0), "hip_torque_nm"))
+
+
+@needs_ref
+def test_batched_statistics_equal_per_array_statistics_real_data(ref_grid):
+    """``summary_values`` reduces the trial arrays in stacked batches (app latency); every mean
+    and SD must be bit-for-bit the per-array statistic (``study.mean_sd`` after the Tukey filter
+    on the torque-limited rows, or the plain ``stats`` functions without settings), on the real
+    reference grid, and the frame must carry null (not NaN) where a value is missing."""
+    from exopareto.calculator.study import mean_sd, tukey_filter
+
+    variants = [Settings.from_preset("study"), Settings.from_preset("consistent"),
+                Settings(condition="loaded", regen_efficiency=0.4, motor_mass_kg=0.6,
+                         outlier_filter="none", sd_denominator="n-1"),
+                Settings.from_preset("study").replace(condition="loaded", sd_denominator="n-1")]
+    for s in variants:
+        r = chain.run_model(ref_grid, s)
+        cg, t, sm = r.grid, r.trials, r.summary
+        ddof = 0 if s.sd_denominator == "n" else 1
+        limited = (~cg.is_ideal)[:, None]
+
+        def ref(x, tukey):
+            x = np.asarray(x, float)
+            if tukey and s.outlier_filter == "tukey":
+                x = np.where(limited, tukey_filter(x), x)
+            return mean_sd(x, ddof)
+        filtered = {"reduction_pct": cg.q["metabolic_reduction_pct"], "penalty_w_per_kg": t.penalty_w_per_kg,
+                    "reduction_penalised_pct": t.reduction_penalised_pct,
+                    "reduction_unpowered_pct": t.reduction_unpowered_pct,
+                    "efficiency_loss_pct": t.efficiency_loss_pct, "power_w_per_kg": cg.power,
+                    "power_regen_w_per_kg": t.power_regen_w_per_kg}
+        plain = {"metabolic_w_per_kg": cg.q["metabolic_w_per_kg"], "hip_power_w_per_kg": cg.hip_abs,
+                 "knee_power_w_per_kg": cg.knee_abs}
+        for tukey, group in ((True, filtered), (False, plain)):
+            for name, x in group.items():
+                mean, sd = ref(x, tukey)
+                assert np.array_equal(getattr(sm, f"{name}_mean"), mean, equal_nan=True), (s, name)
+                assert np.array_equal(getattr(sm, f"{name}_sd"), sd, equal_nan=True), (s, name)
+        assert np.array_equal(sm.regen_improvement_pct_mean, ref(t.regen_improvement_pct, True)[0], equal_nan=True)
+        for name, x in (("maf_w_per_kg", t.maf_w_per_kg), ("maf_regen_w_per_kg", t.maf_regen_w_per_kg)):
+            mean, sd = ref(x, False)
+            assert np.array_equal(getattr(sm, name), mean, equal_nan=True)
+            assert np.array_equal(getattr(sm, f"{name}_sd"), sd, equal_nan=True)
+        for name in ("transmission_hip", "transmission_knee", "thigh_inertia_kg_m2", "shank_inertia_kg_m2",
+                     "penalty_waist_w_per_kg", "penalty_thigh_w_per_kg", "penalty_shank_w_per_kg"):
+            assert np.array_equal(getattr(sm, name), ref(getattr(t, name), False)[0], equal_nan=True), name
+        assert np.array_equal(sm.neg_power_w_per_kg_mean, ref(cg.neg, False)[0], equal_nan=True)
+        frame = r.frame
+        for name, dtype in frame.schema.items():
+            if dtype == pl.Float64:
+                values = np.asarray(getattr(sm, name), float)
+                assert frame[name].is_nan().sum() == 0, name
+                assert frame[name].null_count() == int(np.isnan(values).sum()), name
+                assert np.array_equal(frame[name].to_numpy(), values, equal_nan=True), name
+    # no settings: plain mean and sample SD over every trial
+    v = results.summary_values(cg, t)
+    red = cg.q["metabolic_reduction_pct"]
+    assert np.array_equal(v["reduction_pct_mean"], stats.nanmean(red), equal_nan=True)
+    assert np.array_equal(v["reduction_pct_sd"], stats.nansd(red), equal_nan=True)
+    assert np.array_equal(v["maf_regen_w_per_kg_sd"], stats.nansd(t.maf_regen_w_per_kg), equal_nan=True)
+    # the real grid has missing values (loaded mono torque-limited power): null in the frame
+    assert r.frame["power_w_per_kg_mean"].null_count() > 0
