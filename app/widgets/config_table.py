@@ -122,7 +122,8 @@ class ConfigTable(DataTable):
             return
         shown = self._sorted(self._frame)
         self._shown = shown
-        data = shown.select([c for c in NEEDED if c in shown.columns]).to_dict(as_series=False)
+        present = set(shown.columns)
+        data = {c: shown.get_column(c).to_list() for c in NEEDED if c in present}
         keys = [row_key(d, lab) for d, lab in zip(data["device"], data["label"])]
         specs = self._specs(data)
         if keys == self._keys:
@@ -144,15 +145,16 @@ class ConfigTable(DataTable):
         """Update the cells whose spec changed; one table refresh at the end."""
         self._hold_refresh, self._refresh_held = True, False
         try:
+            columns = [(column.key, column) for column in (self.columns[col.key] for col in COLUMNS)]
+            rows = {k.value: k for k in self.rows}  # the table's RowKey objects (no re-wrapping)
             for key, new in zip(keys, specs):
                 old = self._texts[key]
                 if new == old:
                     continue
-                for col, o, n in zip(COLUMNS, old, new):
+                for (ckey, column), o, n in zip(columns, old, new):
                     if o != n:
-                        column = self.columns[col.key]
                         wider = column.auto_width and len(n[0]) > column.content_width
-                        self.update_cell(key, col.key, self._text(n), update_width=wider)
+                        self.update_cell(rows[key], ckey, self._text(n), update_width=wider)
                 self._texts[key] = new
         finally:
             self._hold_refresh = False

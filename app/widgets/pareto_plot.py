@@ -52,6 +52,7 @@ class ParetoPlot(PlotextPlot):
         super().__init__(**kwargs)
         self.border_title = "Pareto"
         self.n_points = 0  # points drawn at the last update (tests, status)
+        self._title = ""   # border title as last set (markup)
 
     def show(self, frame: pl.DataFrame, designs: dict[str, tuple[str, str] | None],
              condition: str, regen_pct: float, view: str = "penalised") -> None:
@@ -59,8 +60,8 @@ class ParetoPlot(PlotextPlot):
         plt = self.plt
         plt.clear_figure()
         n = 0
-        cols = frame.select("device", "label", x_col, y_col, front_col).to_dict(as_series=False)
-        rows = [dict(zip(cols, values)) for values in zip(*cols.values())]
+        names = ("device", "label", x_col, y_col, front_col)
+        rows = [dict(zip(names, values)) for values in zip(*(frame.get_column(c).to_list() for c in names))]
         by_design = {(r["device"], r["label"]): r for r in rows}
         for device in ("mono", "bi"):
             pts = [r for r in rows if r["device"] == device and r["label"] != "ideal"
@@ -89,6 +90,7 @@ class ParetoPlot(PlotextPlot):
         plt.xlabel("W/kg")
         if n == 0:
             plt.title(f"{condition}: no configuration has both a reduction and a power value")
-        self.border_title = ("Pareto  [cyan]● mono[/]  [#ffa500]● bi[/]  "
-                             f"(line = front, · dominated; p: {next_view(view)})")
+        title = f"Pareto  [cyan]● mono[/]  [#ffa500]● bi[/]  (line = front, · dominated; p: {next_view(view)})"
+        if title != self._title:  # a border title set again repaints the border for nothing
+            self.border_title, self._title = title, title
         self.refresh()
