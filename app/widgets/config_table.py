@@ -103,8 +103,9 @@ class ConfigTable(DataTable):
         return Text(spec[0], style=spec[1], justify=spec[2])  # type: ignore[arg-type]
 
     def refresh(self, *regions, **kwargs):
-        """Widget.refresh, held back to one call while :meth:`_rebuild` updates cells in place
-        (``DataTable.update_cell`` refreshes the whole table on every call)."""
+        """Widget.refresh; a plain ``refresh()`` is held back while :meth:`_update_in_place`
+        updates cells (``DataTable.update_cell`` refreshes the whole table on every call, ≈ 80 µs
+        each here) and made once at its end."""
         if self._hold_refresh and not regions and not kwargs:
             self._refresh_held = True
             return self

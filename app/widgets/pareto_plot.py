@@ -52,7 +52,6 @@ class ParetoPlot(PlotextPlot):
         super().__init__(**kwargs)
         self.border_title = "Pareto"
         self.n_points = 0  # points drawn at the last update (tests, status)
-        self._title = ""   # border title as last set (markup)
 
     def show(self, frame: pl.DataFrame, designs: dict[str, tuple[str, str] | None],
              condition: str, regen_pct: float, view: str = "penalised") -> None:
@@ -90,7 +89,6 @@ class ParetoPlot(PlotextPlot):
         plt.xlabel("W/kg")
         if n == 0:
             plt.title(f"{condition}: no configuration has both a reduction and a power value")
-        title = f"Pareto  [cyan]● mono[/]  [#ffa500]● bi[/]  (line = front, · dominated; p: {next_view(view)})"
-        if title != self._title:  # a border title set again repaints the border for nothing
-            self.border_title, self._title = title, title
+        self.border_title = ("Pareto  [cyan]● mono[/]  [#ffa500]● bi[/]  "
+                             f"(line = front, · dominated; p: {next_view(view)})")
         self.refresh()
