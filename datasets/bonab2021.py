@@ -20,13 +20,16 @@ import math
 import os
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import polars as pl
 
 from . import plausibility, smoothing
 from .errors import DataError, read_text
 from .trial import CONDITIONS, Trial
+
+if TYPE_CHECKING:   # polars only for the public DataFrame API (load_trial_table); the solver path
+    import polars as pl   # (trial_rows, load_trials) does not import it: ~0.25 s of start-up
 
 #: Subjects of the study, in the raw files' (subject-major) column order.
 SUBJECTS = ("05", "07", "09", "10", "11", "12", "14")
@@ -90,6 +93,10 @@ def _wrap_pct(t: float, start: float, duration: float) -> float:
     return float(((t - start) % duration) / duration * 100.0)
 
 
+#: Columns of :func:`load_trial_table` (and keys of :func:`trial_rows`), in order.
+TABLE_COLUMNS = TRIAL_COLUMNS + ("toe_off_pct", "toe_off_estimated")
+
+
 def load_trial_table(data_dir: str | os.PathLike | None = None) -> pl.DataFrame:
     """``trials.csv`` validated, with ``toe_off_pct`` and ``toe_off_estimated`` appended.
 
@@ -97,7 +104,30 @@ def load_trial_table(data_dir: str | os.PathLike | None = None) -> pl.DataFrame:
     wrapped by the cycle duration). Where the events are unusable (subject 10 loaded, see the data
     README; or any trial whose primary toe-off coincides with its cycle start) it is estimated by
     :func:`estimate_toe_off` and ``toe_off_estimated`` is True. Rows keep the file's order.
+
+    A polars DataFrame of :func:`trial_rows` (the same rows; that function is what the solver
+    path uses, without importing polars).
     """
+    return _table_frame(trial_rows(data_dir))
+
+
+def _table_frame(rows: list[dict]) -> pl.DataFrame:
+    """The polars DataFrame of plain ``rows`` (columns :data:`TABLE_COLUMNS`; Int64 trial/column,
+    Float64 numbers, NaN-free ``toe_off_pct``)."""
+    import polars as pl
+
+    schema = {c: pl.Float64 for c in _FLOAT_COLUMNS + ("toe_off_pct",)}
+    schema |= {c: pl.Int64 for c in _INT_COLUMNS}
+    schema |= {c: pl.String for c in ("subject_id", "condition", "source_trial", "primary_leg")}
+    schema["toe_off_estimated"] = pl.Boolean
+    return pl.DataFrame({c: [r[c] for r in rows] for c in TABLE_COLUMNS},
+                        schema={c: schema[c] for c in TABLE_COLUMNS})
+
+
+def trial_rows(data_dir: str | os.PathLike | None = None) -> list[dict]:
+    """``trials.csv`` validated, as plain rows in the file's order: one dict per trial with the keys
+    :data:`TABLE_COLUMNS` (``trial``/``column`` int, numbers float in s and kg, ``toe_off_pct`` in %
+    of the cycle, estimated where the events are unusable; see :func:`load_trial_table`)."""
     root = _resolve(data_dir)
     path = root / TRIALS_CSV
     fname = str(path)
@@ -222,45 +252,51 @@ def load_trial_table(data_dir: str | os.PathLike | None = None) -> pl.DataFrame:
         toe.append(math.nan if bad else pct)
         unusable.append(bad)
 
-    df = pl.DataFrame({
-        "subject_id": data["subject_id"],
-        "trial": data["trial"],
-        "condition": data["condition"],
-        "column": data["column"],
-        "body_mass_kg": data["body_mass_kg"],
-        "mass_in_source_kg": data["mass_in_source_kg"],
-        "source_trial": data["source_trial"],
-        "primary_leg": data["primary_leg"],
-        **{c: data[c] for c in _FLOAT_COLUMNS[2:]},
-        "toe_off_pct": toe,
-        "toe_off_estimated": unusable,
-    }, schema_overrides={"trial": pl.Int64, "column": pl.Int64})
-    df = df.with_columns(pl.col("toe_off_pct").fill_nan(None))
+    rows = [{c: data[c][i] for c in TRIAL_COLUMNS} | {"toe_off_pct": toe[i], "toe_off_estimated": unusable[i]}
+            for i in range(n_rows)]
     if any(unusable):
-        df = estimate_toe_off(df)
-    return df
+        for r, pct in zip(rows, _estimated_toe_off(rows)):
+            r["toe_off_pct"] = pct
+    return rows
 
 
 def estimate_toe_off(df: pl.DataFrame) -> pl.DataFrame:
-    """Fill ``toe_off_pct`` where ``toe_off_estimated`` is True.
+    """Fill ``toe_off_pct`` where ``toe_off_estimated`` is True (a :func:`load_trial_table` frame).
 
     Method (chosen by leave-one-subject-out validation on the 36 usable trials, see docs/data.md):
     the subject's own mean toe-off in the *other* condition plus the mean condition shift
     (loaded − noload, per-subject means) of the subjects that have both. Validation RMS error
     0.95 % of the cycle (max 2.6 %), against 1.7 % for the condition's mean and 1.4–1.5 % for
     knee-flexion-velocity-peak based estimates. Falls back to the condition's mean of the usable
-    trials when the subject has no usable trial in the other condition.
+    trials when the subject has no usable trial in the other condition. (The one implementation
+    is :func:`_estimated_toe_off` on plain rows, which :func:`trial_rows` uses.)
     """
-    known = df.filter(~pl.col("toe_off_estimated"))
-    subj_cond = known.group_by("subject_id", "condition").agg(pl.col("toe_off_pct").mean())
-    lookup = {(r["subject_id"], r["condition"]): r["toe_off_pct"]
-              for r in subj_cond.iter_rows(named=True)}
-    cond_mean = {c: known.filter(pl.col("condition") == c)["toe_off_pct"].mean()
-                 for c in CONDITIONS}
-    subjects_both = [s for s in {k[0] for k in lookup}
+    import polars as pl
+
+    est = _estimated_toe_off(list(df.iter_rows(named=True)))
+    return df.with_columns(pl.Series("toe_off_pct", est, dtype=pl.Float64))
+
+
+def _mean(values: list[float]) -> float | None:
+    """Mean of ``values`` (None when empty): the correctly rounded sum (``math.fsum``) / n, as
+    accurate as polars' compensated ``mean`` that this replaced (bit-identical on the study data)."""
+    return math.fsum(values) / len(values) if values else None
+
+
+def _estimated_toe_off(rows: list[dict]) -> list[float]:
+    """``toe_off_pct`` (%) of each row, estimated where ``toe_off_estimated`` (method: see
+    :func:`estimate_toe_off`); rows are dicts with ``subject_id``, ``trial``, ``condition``,
+    ``toe_off_pct`` and ``toe_off_estimated``."""
+    known = [r for r in rows if not r["toe_off_estimated"]]
+    groups: dict[tuple[str, str], list[float]] = {}
+    for r in known:
+        groups.setdefault((r["subject_id"], r["condition"]), []).append(r["toe_off_pct"])
+    lookup = {k: _mean(v) for k, v in groups.items()}
+    cond_mean = {c: _mean([r["toe_off_pct"] for r in known if r["condition"] == c]) for c in CONDITIONS}
+    subjects_both = [s for s in dict.fromkeys(k[0] for k in lookup)
                      if all((s, c) in lookup for c in CONDITIONS)]
     est = []
-    for r in df.iter_rows(named=True):
+    for r in rows:
         if not r["toe_off_estimated"]:
             est.append(r["toe_off_pct"])
             continue
@@ -275,7 +311,7 @@ def estimate_toe_off(df: pl.DataFrame) -> pl.DataFrame:
         else:
             raise DataError(f"cannot estimate toe-off of {r['subject_id']}/{r['trial']}/{cond}: "
                             "no usable trial to calibrate on", file=TRIALS_CSV, field="toe_off")
-    return df.with_columns(pl.Series("toe_off_pct", est, dtype=pl.Float64))
+    return est
 
 
 # --------------------------------------------------------------------------------------------
@@ -304,20 +340,23 @@ def read_raw_csv(path: Path, *, joint: str, quantity: str) -> np.ndarray:
         if ln.count(",") != N_COLUMNS - 1:
             raise DataError(f"expected {N_COLUMNS} columns, found {ln.count(',') + 1}",
                             file=fname, row=i + 1)
-    try:
-        arr = np.fromiter(map(float, ",".join(lines).split(",")), dtype=float,
-                          count=N_RAW_ROWS * N_COLUMNS).reshape(N_RAW_ROWS, N_COLUMNS)
+    try:   # NumPy's C parser (correctly rounded, the same doubles as float(); ~2× faster)
+        arr = np.loadtxt(lines, delimiter=",", dtype=float, comments=None, ndmin=2)
+        if arr.shape != (N_RAW_ROWS, N_COLUMNS):   # pragma: no cover - the counts are checked above
+            arr = None
     except ValueError:
         arr = None
-    if arr is None:  # locate the bad cell (slow path, only on bad data)
-        for i, rec in enumerate(ln.split(",") for ln in lines):
+    if arr is None:  # Python's float() on every cell (slow path, only on unusual or bad data)
+        cells = [ln.split(",") for ln in lines]
+        for i, rec in enumerate(cells):
             for j, v in enumerate(rec):
                 try:
                     float(v)
                 except ValueError:
                     what = "empty cell" if not v.strip() else f"not a number: {v.strip()!r}"
                     raise DataError(what, file=fname, field=_column_label(j), row=i + 1) from None
-        raise DataError("cannot parse numbers", file=fname)  # pragma: no cover
+        # every cell is a Python float (e.g. '1_000') that NumPy's parser refused: accept as before
+        arr = np.array([[float(v) for v in rec] for rec in cells], dtype=float)
     body = arr[:N_FRAMES]
     bad = ~np.isfinite(body)
     if bad.any():
@@ -378,14 +417,11 @@ def load_trials(data_dir: str | os.PathLike | None = None, n_frames: int | None 
     if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 10:
         raise ValueError(f"n_frames must be an integer ≥ 10, got {n_frames!r}")
     n_frames = int(n_frames)
-    table = load_trial_table(root)
-    order = table.with_columns(
-        pl.col("condition").replace_strict({c: i for i, c in enumerate(CONDITIONS)},
-                                           return_dtype=pl.Int64).alias("_c")
-    ).sort("_c", "subject_id", "trial")
+    # condition noload→loaded, then subject, then trial (keys are unique: trial_rows checks)
+    order = sorted(trial_rows(root), key=lambda r: (CONDITIONS.index(r["condition"]), r["subject_id"], r["trial"]))
     if keys is not None:
         wanted = {(str(k[0]), int(k[1]), str(k[2])) for k in keys}
-        known = {(r["subject_id"], int(r["trial"]), r["condition"]) for r in order.iter_rows(named=True)}
+        known = {(r["subject_id"], int(r["trial"]), r["condition"]) for r in order}
         unknown = sorted(wanted - known)
         if unknown:
             sid, tr, cond = unknown[0]
@@ -393,7 +429,7 @@ def load_trials(data_dir: str | os.PathLike | None = None, n_frames: int | None 
                             f"{' '.join(sorted({k[0] for k in known}))}; trials 1–3; conditions "
                             f"{', '.join(CONDITIONS)})", file=str(root / TRIALS_CSV),
                             field="subject_id/trial/condition")
-    rows = [r for r in order.iter_rows(named=True)
+    rows = [r for r in order
             if keys is None or (r["subject_id"], int(r["trial"]), r["condition"]) in wanted]
     conditions = [c for c in CONDITIONS if any(r["condition"] == c for r in rows)]
     columns = {c: sorted({int(r["column"]) for r in rows if r["condition"] == c}) for c in conditions}
