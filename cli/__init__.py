@@ -1,6 +1,6 @@
 """`solver` command line: dispatches to the sub-command modules.
 
-Each module in ``COMMAND_MODULES`` exposes ``register(subparsers)``, which adds its parsers and
+Each module named in ``COMMANDS`` exposes ``register(subparsers)``, which adds its parsers and
 sets ``func`` (called with the parsed args, returns an exit code). Known errors (bad data, store
 problems) print one clear line and exit 2; ``--traceback`` shows the full stack instead.
 """
@@ -14,20 +14,29 @@ import time
 #: perf_counter() when the command line was imported (fallback start of `startup_time_s`).
 IMPORTED_AT = time.perf_counter()
 
-from . import build, data, db, model, reference, report, reproduce, run, validate
+#: Sub-command name → its module in this package; each module exposes ``register(subparsers)``.
+#: Modules are imported only when their command is parsed (``solver run`` does not pay for the
+#: report's calculator tables or the build's store imports); ``solver --help`` imports them all.
+COMMANDS = {
+    "data": "data",                  # solver data check / export
+    "model": "model",                # solver model info
+    "run": "run",                    # solver run
+    "build-db": "build",             # solver build-db
+    "db": "db",                      # solver db info
+    "import-reference": "reference", # solver import-reference
+    "report": "report",              # solver report
+    "validate": "validate",          # solver validate opensim
+    "reproduce": "reproduce",        # solver reproduce
+}
 
-#: One module per command group; each exposes ``register(subparsers)``.
-COMMAND_MODULES = (
-    data,       # solver data check
-    model,      # solver model info
-    run,        # solver run
-    build,      # solver build-db
-    db,         # solver db info
-    reference,  # solver import-reference
-    report,     # solver report
-    validate,   # solver validate opensim
-    reproduce,  # solver reproduce
-)
+
+def command_modules(names=None) -> tuple:
+    """The command modules (all, or those of the sub-command ``names``), in :data:`COMMANDS` order."""
+    import importlib
+
+    return tuple(importlib.import_module(f".{mod}", __name__) for name, mod in COMMANDS.items()
+                 if names is None or name in names)
+
 
 DESCRIPTION = """\
 exopareto solver — assisted-CMC muscle-redundancy grid for hip–knee exoskeletons.
@@ -39,12 +48,16 @@ legs' modelled muscles), time in % gait cycle (0 = primary-leg heel strike).
 """
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The ``solver`` parser. With ``argv`` naming a known sub-command (its first non-option word),
+    only that command is registered (start-up: each command module imports what it needs);
+    otherwise (no argv, ``--help``, an unknown command) every command is."""
     parser = argparse.ArgumentParser(prog="solver", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--traceback", action="store_true", help="show full tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in COMMAND_MODULES:
+    word = next((a for a in (argv or ()) if not a.startswith("-")), None)
+    for module in command_modules([word] if word in COMMANDS else None):
         module.register(sub)
     return parser
 
@@ -90,7 +103,9 @@ def _one_line(exc: BaseException) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    if argv is None:
+        argv = sys.argv[1:]
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

@@ -10,6 +10,7 @@ from .options import UNITS, add_solver_options, solver_options
 
 
 def cmd_run(args) -> int:
+    one_blas_thread()
     from exopareto.datasets import bonab2021
 
     from exopareto.solver.grid import UNASSISTED, configuration
@@ -44,6 +45,19 @@ def cmd_run(args) -> int:
     # start-up (process start → data and model ready) and the trial's geometry, apart from the
     # solve (solve_time_s); docs/solver.md "Start-up"
     return _print(res, args, opts, {"startup_time_s": startup_s, "geometry_time_s": geometry.time_s})
+
+
+def one_blas_thread() -> None:
+    """One BLAS thread for a single design, as in build-db's workers (solver.build.limit_blas_threads):
+    its matrices are small, and starting OpenBLAS's thread pool (one spin-waiting thread per core)
+    costs ~0.05 s of start-up. Only in a fresh process (before NumPy is loaded: the variables are
+    read once, when the library loads) and unless the user set them."""
+    import os
+    import sys
+
+    if "numpy" not in sys.modules:
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
 
 
 def process_age_s() -> float:

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib.metadata
 import os
 import warnings
 from dataclasses import dataclass
@@ -181,7 +180,8 @@ def _mujoco():
 
 
 def _compile_myolegs():
-    """Compile MyoLeg's bilateral legs (``build_spec("myolegs")``) from its MJCF, ~1 s."""
+    """Compile MyoLeg's bilateral legs (``build_spec("myolegs")``) from its MJCF without textures
+    (:func:`drop_textures`), ~1 s."""
     import mujoco
     from myo_sim.build.compose import build_spec
 
@@ -198,7 +198,9 @@ def _compile_myolegs():
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=harmless)
-            model = build_spec("myolegs").compile()
+            spec = build_spec("myolegs")
+            drop_textures(spec)
+            model = spec.compile()
     finally:
         mujoco.set_mju_user_warning(previous)
     for message in caught:
@@ -207,8 +209,23 @@ def _compile_myolegs():
     return model
 
 
+def drop_textures(spec) -> None:
+    """Remove every texture (and the materials' references to them) from a MuJoCo spec.
+
+    Textures are images for rendering only — 10 MB of the 27.5 MB compiled MyoLeg — and the solver
+    never renders; without them the cached binary model loads and checksums in about half the
+    time (start-up, docs/solver.md). Nothing physical changes: every model array except the
+    texture and name tables is identical (tests/solver/test_model_cache.py).
+    """
+    for material in spec.materials:
+        material.textures = [""] * len(material.textures)
+    for texture in list(spec.textures):
+        spec.delete(texture)
+
+
 #: Version of the compiled-model cache layout; bump when what is cached (or how) changes.
-MODEL_CACHE_FORMAT = 1
+#: 2: textures dropped (:func:`drop_textures`).
+MODEL_CACHE_FORMAT = 2
 #: The myo-sim spec compiled for every variant (variants only select muscles of it).
 _MYOSIM_SPEC = "myolegs"
 
@@ -216,16 +233,9 @@ _MYOSIM_SPEC = "myolegs"
 def model_cache_dir() -> Path:
     """Folder of the compiled-model cache: ``$EXOPARETO_CACHE_DIR`` or the user cache directory
     (platformdirs: ``$XDG_CACHE_HOME/exopareto`` or ``~/.cache/exopareto`` on Linux) + ``/models``."""
-    env = os.environ.get("EXOPARETO_CACHE_DIR")
-    if env:
-        return Path(env) / "models"
-    try:
-        from platformdirs import user_cache_dir
+    from .cache import cache_root
 
-        base = Path(user_cache_dir("exopareto", appauthor=False))
-    except ImportError:  # pragma: no cover - platformdirs is a dependency
-        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "exopareto"
-    return base / "models"
+    return cache_root() / "models"
 
 
 def model_cache_path() -> Path:
@@ -282,7 +292,28 @@ def load_myolegs(use_cache: bool | None = None):
     return model, "compiled"
 
 
+@functools.lru_cache(maxsize=None)
 def _package_version(name: str) -> str:
+    """Installed version of the distribution ``name`` ('unknown' if not installed).
+
+    Fast path (start-up: importing ``importlib.metadata`` alone costs ~30 ms): the one
+    ``<name>-<version>.dist-info`` folder beside the importable package (the wheel layout,
+    PEP 427 / PEP 376) — the version of the copy Python actually imports. Anything else (an
+    editable or egg install, several or no such folders) asks ``importlib.metadata``.
+    """
+    import importlib.util
+
+    mod = name.replace("-", "_")
+    try:
+        spec = importlib.util.find_spec(mod)
+    except (ImportError, ValueError):
+        spec = None
+    if spec is not None and spec.origin:
+        found = list(Path(spec.origin).parent.parent.glob(f"{mod}-*.dist-info"))
+        if len(found) == 1:
+            return found[0].name[len(mod) + 1:-len(".dist-info")]
+    import importlib.metadata
+
     try:
         return importlib.metadata.version(name)
     except importlib.metadata.PackageNotFoundError:

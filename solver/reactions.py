@@ -198,10 +198,13 @@ _TEMPLATE: dict = {}
 
 
 def default_template() -> grf_data.GrfTemplate:
-    """The GRF template of :func:`exopareto.datasets.grf.grf_template` (read once per process)."""
+    """The GRF template of :func:`exopareto.datasets.grf.grf_template` (once per process; across
+    processes from the start-up cache, keyed by the files' content: :func:`exopareto.solver.cache.grf_template`)."""
+    from .cache import grf_template
+
     key = str(grf_data.default_template_path())
     if key not in _TEMPLATE:
-        _TEMPLATE[key] = grf_data.grf_template(key)
+        _TEMPLATE[key] = grf_template(key)
     return _TEMPLATE[key]
 
 
