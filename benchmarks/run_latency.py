@@ -46,6 +46,33 @@ def one_run(python: str, extra: list[str]) -> dict:
                                             ("startup_time_s", "geometry_time_s", "solve_time_s")}}
 
 
+_BYTECODE_CHECK = """
+import importlib.util, os, sys
+mods = ["exopareto.cli.run", "exopareto.datasets.bonab2021", "exopareto.solver.model", "exopareto.solver.simulate",
+        "exopareto.solver.static_opt", "exopareto.solver.reactions"]
+have = 0
+for m in mods:
+    src = importlib.util.find_spec(m).origin
+    have += os.path.exists(importlib.util.cache_from_source(src))
+print(f"{have}/{len(mods)} {int(sys.flags.dont_write_bytecode)}")
+"""
+
+
+def bytecode_state(python: str) -> str:
+    """Whether exopareto's run-path modules have cached bytecode (.pyc) for ``python``: without it
+    (an editable checkout under PYTHONDONTWRITEBYTECODE=1) every run recompiles them."""
+    out = subprocess.run([python, "-c", _BYTECODE_CHECK], capture_output=True, text=True)
+    if out.returncode != 0:
+        return "bytecode: unknown"
+    have, dont_write = out.stdout.split()
+    n, total = (int(x) for x in have.split("/"))
+    note = ""
+    if n < total and dont_write == "1":
+        note = (" (PYTHONDONTWRITEBYTECODE is set: they are recompiled on every run; "
+                "`python -m compileall -q cli datasets solver store` in the checkout)")
+    return f"bytecode cached for {have} run-path modules{note}"
+
+
 def summary(runs: list[dict], label: str) -> None:
     print(f"{label}: {len(runs)} runs")
     print(f"  {'field':16s} {'min':>8s} {'median':>8s} {'max':>8s}  (s)")
@@ -72,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         for py in pythons:
             runs[py].append(one_run(py, args.extra))
     for py in pythons:
-        summary(runs[py], py)
+        summary(runs[py], f"{py} — {bytecode_state(py)}")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 

@@ -64,3 +64,40 @@ def test_cache_can_be_switched_off(cache_dir, monkeypatch):
     monkeypatch.setenv("EXOPARETO_MODEL_CACHE", "0")
     _, how = model_mod.load_myolegs()
     assert how == "compiled" and not (cache_dir / "models").exists()
+
+
+def test_dropping_textures_changes_nothing_physical():
+    """The cached model is compiled without textures (rendering only, ~10 of 27.5 MB): every
+    other array of the compiled model is identical to MyoLeg compiled with them."""
+    import warnings
+
+    from myo_sim.build.compose import build_spec
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        full = build_spec("myolegs").compile()
+        spec = build_spec("myolegs")
+        model_mod.drop_textures(spec)
+        lean = spec.compile()
+    assert full.ntex > 0 and lean.ntex == 0 and lean.nmat == full.nmat
+    # the texture table and the name table (texture names removed) may differ; nothing else
+    allowed = {"ntex", "ntexdata", "nnames", "nnames_map", "npaths", "nbuffer", "signature", "names_map",
+               "mat_texid"}
+    compared = 0
+    for name in dir(full):
+        if name.startswith(("_", "tex_", "name_")) or name in allowed:
+            continue
+        a, b = getattr(full, name), getattr(lean, name)
+        if isinstance(a, np.ndarray):
+            assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), name
+            compared += 1
+        elif isinstance(a, (int, float)):
+            assert a == b, name
+    assert compared > 200
+    assert model_mod.MODEL_CACHE_FORMAT >= 2 and f"-f{model_mod.MODEL_CACHE_FORMAT}" in model_mod.model_cache_path().name
+    # the names the solver looks up resolve the same
+    import mujoco
+
+    for obj, n in ((mujoco.mjtObj.mjOBJ_ACTUATOR, "vasmed_r"), (mujoco.mjtObj.mjOBJ_JOINT, "knee_angle_r"),
+                   (mujoco.mjtObj.mjOBJ_BODY, "calcn_r")):
+        assert mujoco.mj_name2id(full, obj, n) == mujoco.mj_name2id(lean, obj, n) >= 0
