@@ -53,7 +53,7 @@ WRITER_MEMORY_LIMIT = "128MB"
 #: Finished units are buffered in the main process and written once this many simulations are
 #: waiting (≈ 70 MB of rows at 500 frames / 29 muscles): DuckDB compresses full row groups of
 #: 122,880 rows well, whereas one insert per small unit costs twice the time and 40 % more file.
-WRITE_BATCH_SIMULATIONS = 512
+WRITE_BATCH_SIMULATIONS = 256
 
 EXECUTORS = ("local", "dask")
 
