@@ -53,7 +53,14 @@ WRITER_MEMORY_LIMIT = "128MB"
 #: Finished units are buffered in the main process and written once this many simulations are
 #: waiting (≈ 70 MB of rows at 500 frames / 29 muscles): DuckDB compresses full row groups of
 #: 122,880 rows well, whereas one insert per small unit costs twice the time and 40 % more file.
-WRITE_BATCH_SIMULATIONS = 256
+WRITE_BATCH_SIMULATIONS = 512
+#: Above this many simulations the batch is halved (:data:`WRITE_BATCH_LARGE_GRID`). On fine grids
+#: the writer, not the solver, is the bottleneck, so a batch waits while another is written and a
+#: third accumulates: with 512 the 37,170 grid's main process peaked at 809 MiB, with 256 at 640
+#: MiB (default grid: 614 MiB). On the default grid the writer keeps up and 512 is faster (build
+#: 10.4–11.2 s vs 11.1–12.2 s on the quiet 2-core machine: fewer, fuller inserts).
+LARGE_GRID_SIMULATIONS = 10_000
+WRITE_BATCH_LARGE_GRID = 256
 
 EXECUTORS = ("local", "dask")
 
@@ -628,7 +635,7 @@ class _BatchWriter:
 def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_limits=None, jobs: int = 1,
              options: SolverOptions = SolverOptions(), progress=None, trial_filter=None,
              executor: str = "local", scheduler=None, unit_configs: int = UNIT_CONFIGS,
-             window: int | None = None, write_batch: int = WRITE_BATCH_SIMULATIONS,
+             window: int | None = None, write_batch: int | None = None,
              force: bool = False, max_simulations: int | None = None) -> dict:
     """Run the grid and stream it into ``db_path`` (atomically). Returns a summary dict.
 
@@ -636,7 +643,8 @@ def build_db(db_path: Path | str, data_dir: Path | str | None = None, *, extra_l
     'dask' (``scheduler``: address or Client). ``progress(done, total, trial)`` is called after
     each work unit with the simulations done and in total and the unit's trial. ``unit_configs``:
     configurations per work unit; ``window``: units in flight; ``write_batch``: simulations
-    buffered per store write.
+    buffered per store write (default :data:`WRITE_BATCH_SIMULATIONS`, or
+    :data:`WRITE_BATCH_LARGE_GRID` above :data:`LARGE_GRID_SIMULATIONS` simulations).
     Summary times (s): ``load_s`` start-up (data, model), ``solve_s`` the streaming phase (solving
     and writing overlap), ``write_s`` the part of it the main process spent writing chunks,
     ``finish_s`` the final checkpoint and rename, ``total_s``.
@@ -679,6 +687,8 @@ def _build_db(db_path, data_dir, *, extra_limits, jobs, options, progress, trial
     muscles_df = muscles_frame(options)    # loads the model here: forked workers inherit it
     units = plan_units(len(trials), len(configs), unit_configs)
     total = len(trials) * len(configs)
+    if write_batch is None:
+        write_batch = WRITE_BATCH_SIMULATIONS if total <= LARGE_GRID_SIMULATIONS else WRITE_BATCH_LARGE_GRID
     t_load = time.perf_counter() - t0
     if executor == "local":
         stream = run_units_local(trials, configs, options, units, jobs=jobs, window=window)
