@@ -181,7 +181,8 @@ def _mujoco():
 
 def _compile_myolegs():
     """Compile MyoLeg's bilateral legs (``build_spec("myolegs")``) from its MJCF without textures
-    (:func:`drop_textures`), ~1 s."""
+    (:func:`drop_textures`) and with only the muscles the variants use (:func:`keep_solver_muscles`),
+    ~1 s."""
     import mujoco
     from myo_sim.build.compose import build_spec
 
@@ -200,6 +201,7 @@ def _compile_myolegs():
             warnings.filterwarnings("ignore", message=harmless)
             spec = build_spec("myolegs")
             drop_textures(spec)
+            keep_solver_muscles(spec)
             model = spec.compile()
     finally:
         mujoco.set_mju_user_warning(previous)
@@ -223,9 +225,54 @@ def drop_textures(spec) -> None:
         spec.delete(texture)
 
 
+def keep_solver_muscles(spec) -> tuple[int, int, int]:
+    """Remove from a MyoLeg spec every muscle no model variant uses, with its tendon, and every
+    site that is on no kept tendon's path (as a via point or a wrapping side site) and no sensor's.
+
+    MuJoCo computes every tendon and site at every frame: MyoLeg has 80 muscles (both legs) and
+    1,060 sites, the variants use 31 right-leg muscles whose paths need 111 sites. Bodies, joints,
+    masses, geoms (wrapping surfaces included) and equality constraints are untouched, and a
+    tendon's path depends only on its own sites and wrapping geoms, so the kept muscles' lengths,
+    moment arms, forces and path points are bit-identical to the full model's
+    (tests/solver/test_model_cache.py); geometry takes about half the time (0.114 → 0.060 s per
+    500-frame trial). Returns the (actuators, tendons, sites) removed.
+    """
+    import mujoco
+
+    keep = {name + _RIGHT for v in VARIANTS.values() for name in v.muscles}
+    actuators = list(spec.actuators)
+    missing = keep - {a.name for a in actuators}
+    if missing:
+        raise RuntimeError(f"MyoLeg spec lacks the actuators {sorted(missing)}")
+    tendons = {a.target for a in actuators if a.name in keep}
+    removed = [0, 0, 0]
+    for a in actuators:
+        if a.name not in keep:
+            spec.delete(a)
+            removed[0] += 1
+    sites = set()
+    for t in list(spec.tendons):
+        if t.name not in tendons:
+            spec.delete(t)
+            removed[1] += 1
+            continue
+        for w in t.path:
+            if w.type == mujoco.mjtWrap.mjWRAP_SITE:
+                sites.add(w.target.name)
+            side = getattr(w, "sidesite", None)
+            if side is not None and getattr(side, "name", ""):
+                sites.add(side.name)
+    sites |= {sn.objname for sn in spec.sensors if sn.objtype == mujoco.mjtObj.mjOBJ_SITE}
+    for site in list(spec.sites):
+        if site.name not in sites:
+            spec.delete(site)
+            removed[2] += 1
+    return tuple(removed)
+
+
 #: Version of the compiled-model cache layout; bump when what is cached (or how) changes.
-#: 2: textures dropped (:func:`drop_textures`).
-MODEL_CACHE_FORMAT = 2
+#: 2: textures dropped (:func:`drop_textures`). 3: only the variants' muscles (:func:`keep_solver_muscles`).
+MODEL_CACHE_FORMAT = 3
 #: The myo-sim spec compiled for every variant (variants only select muscles of it).
 _MYOSIM_SPEC = "myolegs"
 

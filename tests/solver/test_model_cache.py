@@ -55,7 +55,8 @@ def test_corrupt_cache_is_rebuilt(cache_dir, damage):
     else:
         path.with_name(path.name + ".sha256").write_text("0" * 64)
     m, how = model_mod.load_myolegs()
-    assert how == "compiled" and m.nu == 80
+    n_muscles = len({n for v in model_mod.VARIANTS.values() for n in v.muscles})
+    assert how == "compiled" and m.nu == n_muscles
     assert path.read_bytes() == good           # rewritten, and the binary model is deterministic
     assert model_mod.load_myolegs()[1] == "cache"
 
@@ -101,3 +102,47 @@ def test_dropping_textures_changes_nothing_physical():
     for obj, n in ((mujoco.mjtObj.mjOBJ_ACTUATOR, "vasmed_r"), (mujoco.mjtObj.mjOBJ_JOINT, "knee_angle_r"),
                    (mujoco.mjtObj.mjOBJ_BODY, "calcn_r")):
         assert mujoco.mj_name2id(full, obj, n) == mujoco.mj_name2id(lean, obj, n) >= 0
+
+
+def test_keeping_only_the_variants_muscles_changes_no_geometry(data_dir):
+    """The cached model holds only the muscles the variants use (with their tendons and path
+    sites): on a real trial every kept muscle's length, moment arms, forces, isometric forces and
+    path points, and the bodies' poses and masses, are bit-identical to MyoLeg with all 80 muscles
+    and 1,060 sites, for every variant."""
+    import warnings
+
+    from myo_sim.build.compose import build_spec
+
+    from exopareto.datasets import bonab2021
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        spec = build_spec("myolegs")
+        model_mod.drop_textures(spec)
+        full = spec.compile()
+        spec = build_spec("myolegs")
+        model_mod.drop_textures(spec)
+        removed = model_mod.keep_solver_muscles(spec)
+        lean = spec.compile()
+    assert full.nu == 80 and lean.nu == 31 and removed == (49, 49, full.nsite - lean.nsite)
+    assert lean.nsite < 150 < full.nsite
+    assert np.array_equal(full.body_mass, lean.body_mass) and (full.nq, full.neq) == (lean.nq, lean.neq)
+    (t,) = bonab2021.load_trials(data_dir, n_frames=100, keys=[("12", 1, "loaded")])
+    args = (t.hip_flexion_rad, t.knee_angle_rad, t.hip_flexion_speed_rad_s, t.knee_angle_speed_rad_s)
+    real_load = model_mod.load_myolegs
+    try:
+        out = {}
+        for name, mj in (("full", full), ("lean", lean)):
+            model_mod.load_myolegs = lambda use_cache=None, _m=mj: (_m, "cache")
+            for variant in model_mod.VARIANTS:
+                out[name, variant] = model_mod.MuscleModel(variant).geometry_and_paths(*args)
+    finally:
+        model_mod.load_myolegs = real_load
+    for variant in model_mod.VARIANTS:
+        (g1, p1, i1), (g2, p2, i2) = out["full", variant], out["lean", variant]
+        for f in ("length_m", "moment_arm_m", "active_force_n", "passive_force_n"):
+            assert np.array_equal(getattr(g1, f), getattr(g2, f)), (variant, f)
+        assert np.array_equal(i1, i2)
+        for f in ("com_m", "rotation", "point_m", "point_body", "n_points", "body_mass_kg"):
+            assert np.array_equal(getattr(p1, f), getattr(p2, f)), (variant, f)
+        assert p1.model_mass_kg == p2.model_mass_kg
