@@ -54,12 +54,13 @@ WRITER_MEMORY_LIMIT = "128MB"
 #: waiting (≈ 70 MB of rows at 500 frames / 29 muscles): DuckDB compresses full row groups of
 #: 122,880 rows well, whereas one insert per small unit costs twice the time and 40 % more file.
 WRITE_BATCH_SIMULATIONS = 512
-#: Above this many simulations the batch is halved (:data:`WRITE_BATCH_LARGE_GRID`). On fine grids
-#: the writer, not the solver, is the bottleneck, so a batch waits while another is written and a
-#: third accumulates: with 512 the 37,170 grid's main process peaked at 809 MiB, with 256 at 640
-#: MiB (default grid: 614 MiB). On the default grid the writer keeps up and 512 is faster (build
-#: 10.4–11.2 s vs 11.1–12.2 s on the quiet 2-core machine: fewer, fuller inserts).
-LARGE_GRID_SIMULATIONS = 10_000
+#: Above this many simulations (the default grid has 2,226) the batch is halved
+#: (:data:`WRITE_BATCH_LARGE_GRID`). On fine grids the writer, not the solver, is the bottleneck,
+#: so a batch waits while another is written and a third accumulates: the main process peaked at
+#: 666 MiB (6,930 grid) and 809 MiB (37,170) with 512, at 553 and 640–719 MiB with 256 (default
+#: grid, 512: ~600 MiB). On the default grid the writer keeps up and 512 is faster (build 10.4–11.2 s
+#: vs 11.1–12.2 s, same machine and hour: fewer, fuller inserts and a shorter checkpoint).
+LARGE_GRID_SIMULATIONS = 5_000
 WRITE_BATCH_LARGE_GRID = 256
 
 EXECUTORS = ("local", "dask")
