@@ -139,7 +139,8 @@ class MetabolicRates:
         self._mass, self._ratio, self._f_tot, self._v, self._o = mass, ratio, fiber_force_n, velocity_m_s, options
 
     def _w(self, per_kg, on: bool) -> np.ndarray:
-        shape = np.broadcast_shapes(np.shape(self.total_w))
+        """A per-kg term (W/kg of muscle) in W, at the shape of ``total_w`` (zeros if switched off)."""
+        shape = np.shape(self.total_w)
         return np.broadcast_to(per_kg * self._mass, shape).copy() if on else np.zeros(shape)
 
     @property
