@@ -350,9 +350,35 @@ def _pool_context():
 
 _PR_SET_PDEATHSIG = 1   # <linux/prctl.h>
 
+#: Scheduling niceness added to the local pool's workers (POSIX ``nice``; 0 = none). The main
+#: process converts and writes the results (DuckDB) while the workers solve, one per core: at equal
+#: priority the writer thread got about half a core, fell behind and the finished results piled
+#: up in memory (the main process grew to ~690 MiB on the 37,170 grid; the writer was busy 94 % of
+#: the build). At niceness 10 the kernel's fair scheduler weights a worker 110 against the writer's
+#: 1024, so the writer runs whenever it has work and the workers use the rest: the same total CPU
+#: time, with the backlog (and so the memory) kept small — docs/solver.md "Scaling". It also keeps
+#: a long build from slowing the user's other programs. Override: ``EXOPARETO_WORKER_NICE``.
+WORKER_NICE = 10
 
-def _worker_init(parent_pid: int) -> None:
-    """Worker initializer: die with the parent, leave Ctrl-C/SIGTERM handling to the parent.
+
+def worker_nice() -> int:
+    """Niceness increment for local pool workers: ``EXOPARETO_WORKER_NICE`` (an integer ≥ 0) or
+    :data:`WORKER_NICE`."""
+    raw = os.environ.get("EXOPARETO_WORKER_NICE")
+    if raw is None or raw.strip() == "":
+        return WORKER_NICE
+    try:
+        value = int(raw)
+    except ValueError:
+        raise ValueError(f"EXOPARETO_WORKER_NICE={raw!r}: expected an integer ≥ 0") from None
+    if value < 0:
+        raise ValueError(f"EXOPARETO_WORKER_NICE={raw!r}: expected an integer ≥ 0 (raising priority needs privileges)")
+    return value
+
+
+def _worker_init(parent_pid: int, nice: int = 0) -> None:
+    """Worker initializer: die with the parent, leave Ctrl-C/SIGTERM handling to the parent,
+    lower this worker's priority by ``nice`` (:data:`WORKER_NICE`), one BLAS thread.
 
     ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` makes the kernel kill this worker when the process that
     forked it ends — however it ends (``kill -9`` included). If the parent died before the call,
@@ -373,15 +399,20 @@ def _worker_init(parent_pid: int) -> None:
             pass
     if os.getppid() != parent_pid:
         os._exit(1)
+    if nice > 0 and hasattr(os, "nice"):
+        with contextlib.suppress(OSError):
+            os.nice(nice)
     limit_blas_threads()
 
 
-def make_process_pool(jobs: int):
-    """A process pool whose workers die with this process (:func:`_worker_init`)."""
+def make_process_pool(jobs: int, nice: int | None = None):
+    """A process pool whose workers die with this process and run at niceness +``nice``
+    (default :func:`worker_nice`; see :func:`_worker_init`)."""
     from concurrent.futures import ProcessPoolExecutor
 
+    nice = worker_nice() if nice is None else int(nice)
     return ProcessPoolExecutor(max_workers=jobs, mp_context=_pool_context(), initializer=_worker_init,
-                               initargs=(os.getpid(),))
+                               initargs=(os.getpid(), nice))
 
 
 def terminate_pool(pool, timeout_s: float = 5.0) -> None:
