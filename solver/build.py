@@ -75,111 +75,160 @@ _SIM_SCHEMA = {
 
 @dataclass
 class TrialFrames:
-    """Store-ready rows of some simulations of one trial, as plain arrays (cheap to pickle).
+    """Store-ready results of some simulations of one trial, as compact arrays (cheap to pickle).
 
-    ``sim_key`` numbers the source's simulations (see :func:`plan_units`); ``muscle_idx`` indexes
-    ``muscles``.
+    Values are kept per simulation — ``(c, p)`` or ``(c, muscles, p)`` blocks, ``c`` simulations
+    numbered ``sim_keys`` (see :func:`plan_units`), ``p`` profile frames at ``gait_pct`` (%
+    gait cycle) — and the long-format key columns of the store's tables (``sim_key``, ``muscle``,
+    ``gait_pct``, joint/direction/phase) are generated only when the rows are written
+    (:func:`to_store_frames`): what a worker sends back and the main process holds is ~40 % smaller.
     """
 
     simulations: list[dict]
-    profiles: dict[str, np.ndarray]
-    activations: dict[str, np.ndarray]
-    muscles: tuple[str, ...] = ()
-    reaction_profiles: dict[str, np.ndarray] | None = None   #: wide, as table reaction_profiles
-    reaction_peaks: dict[str, np.ndarray] | None = None      #: long, codes for joint/direction/phase
+    sim_keys: np.ndarray                      #: (c,) int64
+    gait_pct: np.ndarray                      #: (p,) profile frames, % gait cycle
+    profiles: dict[str, np.ndarray]           #: (c, p) per value column of table profiles
+    activations: dict[str, np.ndarray]        #: (c, m, p): activation, force_n, metabolic_w
+    muscles: tuple[str, ...] = ()             #: the m muscles, in the order of axis 1
+    reaction_profiles: dict[str, np.ndarray] | None = None   #: (c, p), float32 (the table's FLOAT)
+    reaction_peaks: dict[str, np.ndarray] | None = None      #: (c, joints, directions, phases)
+
+    def __len__(self) -> int:
+        return int(self.sim_keys.size)
 
 
-def reaction_columns(res: TrialResults, idx: np.ndarray, pct: np.ndarray, first_key: int = 0) -> tuple[dict, dict]:
-    """Reaction profile rows (at the profile frames ``idx``) and per-phase peak rows (over every
-    solver frame) of a trial's results; joint/direction/phase as integer codes into
-    reactions.JOINTS / DIRECTIONS / PEAK_PHASES; ``sim_key`` from ``first_key``."""
-    c = len(res.configs)
-    prof = {"sim_key": np.repeat(np.arange(c, dtype=np.int64) + first_key, idx.size), "gait_pct": np.tile(pct, c)}
+def reaction_columns(res: TrialResults, idx: np.ndarray) -> tuple[dict, dict]:
+    """Reaction profile blocks (at the profile frames ``idx``; (c, p) float32 — table
+    reaction_profiles stores FLOAT) and per-phase peak blocks (over every solver frame; (c,
+    joints, directions, phases) in the order of reactions.JOINTS / DIRECTIONS / PEAK_PHASES)."""
+    prof = {}
     for j, joint in enumerate(reactions.JOINTS):
         for d, direction in enumerate(reactions.DIRECTIONS):
-            prof[f"{joint}_{direction}_n"] = res.reaction_n[:, idx, j, d].ravel()
-            prof[f"{joint}_{direction}_muscle_n"] = res.muscle_reaction_n[:, idx, j, d].ravel()
+            prof[f"{joint}_{direction}_n"] = res.reaction_n[:, idx, j, d].astype(np.float32)
+            prof[f"{joint}_{direction}_muscle_n"] = res.muscle_reaction_n[:, idx, j, d].astype(np.float32)
     pk = reactions.reaction_peaks(res.reaction_n, res.muscle_reaction_n, res.gait_pct, res.trial.toe_off_pct)
-    nj, nd, nph = len(reactions.JOINTS), len(reactions.DIRECTIONS), len(reactions.PEAK_PHASES)
-    grid = np.indices((c, nj, nd, nph)).reshape(4, -1)
-    peaks = {"sim_key": grid[0].astype(np.int64) + first_key, "joint_idx": grid[1], "direction_idx": grid[2],
-             "phase_idx": grid[3], "peak_n": pk.peak_n.ravel(), "peak_signed_n": pk.signed_n.ravel(),
-             "peak_gait_pct": pk.gait_pct.ravel(), "muscle_peak_n": pk.muscle_peak_n.ravel()}
+    peaks = {"peak_n": pk.peak_n, "peak_signed_n": pk.signed_n, "peak_gait_pct": pk.gait_pct,
+             "muscle_peak_n": pk.muscle_peak_n}
     return prof, peaks
 
 
 def results_to_frames(res: TrialResults, step_pct: float = 1.0, first_key: int = 0) -> TrialFrames:
-    """Sample a trial's results at the profile gait percents and flatten them into columns.
+    """Sample a trial's results at the profile gait percents, as per-simulation blocks.
 
     ``first_key``: ``sim_key`` of the first configuration of ``res`` (the others follow).
     """
     idx, pct = profile_indices(res.gait_pct, step_pct)
-    c, p, m = len(res.configs), idx.size, len(res.muscles)
-    key = np.repeat(np.arange(c, dtype=np.int64) + first_key, p)
+    c = len(res.configs)
     prof = {
-        "sim_key": key,
-        "gait_pct": np.tile(pct, c),
-        "hip_torque_nm": res.torque_nm[:, idx, 0].ravel(),
-        "knee_torque_nm": res.torque_nm[:, idx, 1].ravel(),
-        "hip_speed_rad_s": res.speed_rad_s[:, idx, 0].ravel(),
-        "knee_speed_rad_s": res.speed_rad_s[:, idx, 1].ravel(),
-        "hip_power_w": res.power_w[:, idx, 0].ravel(),
-        "knee_power_w": res.power_w[:, idx, 1].ravel(),
-        "hip_joint_moment_nm": np.tile(res.joint_moment_nm[idx, 0], c),
-        "knee_joint_moment_nm": np.tile(res.joint_moment_nm[idx, 1], c),
-        "hip_muscle_moment_nm": res.muscle_moment_nm[:, idx, 0].ravel(),
-        "knee_muscle_moment_nm": res.muscle_moment_nm[:, idx, 1].ravel(),
-        "hip_reserve_nm": res.reserve_nm[:, idx, 0].ravel(),
-        "knee_reserve_nm": res.reserve_nm[:, idx, 1].ravel(),
-        "metabolic_w": res.whole_body_w[:, idx].ravel(),
+        "hip_torque_nm": res.torque_nm[:, idx, 0],
+        "knee_torque_nm": res.torque_nm[:, idx, 1],
+        "hip_speed_rad_s": res.speed_rad_s[:, idx, 0],
+        "knee_speed_rad_s": res.speed_rad_s[:, idx, 1],
+        "hip_power_w": res.power_w[:, idx, 0],
+        "knee_power_w": res.power_w[:, idx, 1],
+        "hip_joint_moment_nm": np.tile(res.joint_moment_nm[idx, 0], (c, 1)),
+        "knee_joint_moment_nm": np.tile(res.joint_moment_nm[idx, 1], (c, 1)),
+        "hip_muscle_moment_nm": res.muscle_moment_nm[:, idx, 0],
+        "knee_muscle_moment_nm": res.muscle_moment_nm[:, idx, 1],
+        "hip_reserve_nm": res.reserve_nm[:, idx, 0],
+        "knee_reserve_nm": res.reserve_nm[:, idx, 1],
+        "metabolic_w": res.whole_body_w[:, idx],
     }
-    # Unassisted: actuator columns are not applicable.
-    none_rows = np.repeat(np.array([cfg.device == "none" for cfg in res.configs]), p)
+    # Unassisted: actuator columns are not applicable (NaN → NULL in the store).
+    none_rows = np.array([cfg.device == "none" for cfg in res.configs])[:, None]
     for col in ("hip_torque_nm", "knee_torque_nm", "hip_speed_rad_s", "knee_speed_rad_s",
                 "hip_power_w", "knee_power_w"):
         prof[col] = np.where(none_rows, np.nan, prof[col])
-    # activations (c, p, m) → long rows ordered sim, muscle, pct
-    acts = {
-        "sim_key": np.repeat(np.arange(c, dtype=np.int64) + first_key, m * p),
-        "muscle_idx": np.tile(np.repeat(np.arange(m, dtype=np.int16), p), c),
-        "gait_pct": np.tile(pct, c * m),
-        "activation": res.activation[:, idx, :].transpose(0, 2, 1).ravel(),
-        "force_n": res.force_n[:, idx, :].transpose(0, 2, 1).ravel(),
-        "metabolic_w": res.muscle_metabolic_w[:, idx, :].transpose(0, 2, 1).ravel(),
-    }
+    # activations (c, p, m) → (c, m, p): the store's rows are ordered sim, muscle, pct
+    acts = {name: np.ascontiguousarray(arr[:, idx, :].transpose(0, 2, 1)) for name, arr in
+            (("activation", res.activation), ("force_n", res.force_n), ("metabolic_w", res.muscle_metabolic_w))}
     sims = [dict(s, sim_key=first_key + i) for i, s in enumerate(res.scalars)]
-    rprof, rpeaks = (reaction_columns(res, idx, pct, first_key) if res.reaction_n is not None else (None, None))
-    return TrialFrames(sims, prof, acts, tuple(res.muscles), rprof, rpeaks)
+    rprof, rpeaks = reaction_columns(res, idx) if res.reaction_n is not None else (None, None)
+    return TrialFrames(sims, np.arange(c, dtype=np.int64) + first_key, np.asarray(pct, float), prof, acts,
+                       tuple(res.muscles), rprof, rpeaks)
 
 
 def _concat_frames(parts: list[TrialFrames]) -> TrialFrames:
+    """One TrialFrames of parts with the same profile frames and muscles (a unit's batches)."""
     if len(parts) == 1:
         return parts[0]
+    first = parts[0]
+    for p in parts[1:]:
+        if p.muscles != first.muscles or not np.array_equal(p.gait_pct, first.gait_pct):
+            raise ValueError("frames to concatenate differ in muscles or profile frames")
 
     def cat(name):
         if any(getattr(p, name) is None for p in parts):
             return None
-        return {k: np.concatenate([getattr(p, name)[k] for p in parts]) for k in getattr(parts[0], name)}
+        return {k: np.concatenate([getattr(p, name)[k] for p in parts]) for k in getattr(first, name)}
 
-    return TrialFrames([s for p in parts for s in p.simulations], cat("profiles"), cat("activations"),
-                       parts[0].muscles, cat("reaction_profiles"), cat("reaction_peaks"))
-
-
-def _codes_to_names(df: pl.DataFrame, column: str, names: tuple[str, ...]) -> pl.DataFrame:
-    cat = pl.Series(column, list(names), dtype=pl.Utf8)
-    return df.with_columns(cat.gather(df[f"{column}_idx"]).alias(column)).drop(f"{column}_idx")
+    return TrialFrames([s for p in parts for s in p.simulations], np.concatenate([p.sim_keys for p in parts]),
+                       first.gait_pct, cat("profiles"), cat("activations"), first.muscles,
+                       cat("reaction_profiles"), cat("reaction_peaks"))
 
 
-def reaction_store_frames(frames: TrialFrames) -> tuple[pl.DataFrame | None, pl.DataFrame | None]:
-    """The reaction_profiles and reaction_peaks frames (with ``sim_key``), or (None, None) when the
-    results carry no reactions."""
-    if frames.reaction_profiles is None or frames.reaction_peaks is None:
+def _as_parts(frames) -> list[TrialFrames]:
+    return [frames] if isinstance(frames, TrialFrames) else list(frames)
+
+
+def _long_columns(parts: list[TrialFrames], field: str, inner: tuple[int, ...] | None = None) -> dict[str, np.ndarray]:
+    """Long-format columns of the blocks ``field`` of ``parts``: ``sim_key`` and one array per value
+    column (rows ordered simulation, then the block's inner axes), written once into arrays
+    allocated for all parts. Blocks of shape (c, *inner)."""
+    shapes = [getattr(p, field)[next(iter(getattr(p, field)))].shape for p in parts]
+    n = sum(int(np.prod(s)) for s in shapes)
+    names = list(getattr(parts[0], field))
+    out = {"sim_key": np.empty(n, np.int64)}
+    out.update({k: np.empty(n, getattr(parts[0], field)[k].dtype) for k in names})
+    i = 0
+    for p, shape in zip(parts, shapes):
+        j = i + int(np.prod(shape))
+        out["sim_key"][i:j].reshape(shape)[...] = p.sim_keys.reshape((-1,) + (1,) * (len(shape) - 1))
+        block = getattr(p, field)
+        for k in names:
+            out[k][i:j] = block[k].reshape(-1)
+        i = j
+    return out
+
+
+def _tiled(parts: list[TrialFrames], field: str, values_of, axis: int, dtype) -> np.ndarray:
+    """A key column that repeats ``values_of(part)`` along ``axis`` of each part's blocks."""
+    shapes = [getattr(p, field)[next(iter(getattr(p, field)))].shape for p in parts]
+    out = np.empty(sum(int(np.prod(s)) for s in shapes), dtype)
+    i = 0
+    for p, shape in zip(parts, shapes):
+        j = i + int(np.prod(shape))
+        view = [1] * len(shape)
+        view[axis] = shape[axis]
+        out[i:j].reshape(shape)[...] = np.asarray(values_of(p), dtype).reshape(view)
+        i = j
+    return out
+
+
+def _enum_column(name: str, labels, codes: np.ndarray) -> pl.Series:
+    """A dictionary-encoded (Enum) column: DuckDB stores the same VARCHARs without one Python or
+    Arrow string being made per row."""
+    labels = list(labels)
+    return pl.Series(name, labels, dtype=pl.Enum(labels)).gather(pl.Series(codes.astype(np.int64, copy=False)))
+
+
+def reaction_store_frames(frames) -> tuple[pl.DataFrame | None, pl.DataFrame | None]:
+    """The reaction_profiles and reaction_peaks frames (with ``sim_key``) of one TrialFrames or a
+    list of them, or (None, None) when the results carry no reactions."""
+    parts = _as_parts(frames)
+    if not parts or any(p.reaction_profiles is None or p.reaction_peaks is None for p in parts):
         return None, None
-    prof_df = pl.DataFrame(frames.reaction_profiles)
-    peak_df = pl.DataFrame(frames.reaction_peaks).fill_nan(None)
-    for col, names in (("joint", reactions.JOINTS), ("direction", reactions.DIRECTIONS),
-                       ("phase", reactions.PEAK_PHASES)):
-        peak_df = _codes_to_names(peak_df, col, names)
+    prof = _long_columns(parts, "reaction_profiles")
+    prof_df = pl.DataFrame({"sim_key": prof.pop("sim_key"),
+                            "gait_pct": _tiled(parts, "reaction_profiles", lambda p: p.gait_pct, 1, np.float64),
+                            **prof})
+    peaks = _long_columns(parts, "reaction_peaks")
+    cols = {"sim_key": peaks.pop("sim_key")}
+    for axis, (col, names) in enumerate((("joint", reactions.JOINTS), ("direction", reactions.DIRECTIONS),
+                                        ("phase", reactions.PEAK_PHASES)), start=1):
+        codes = _tiled(parts, "reaction_peaks", lambda p, n=len(names): np.arange(n), axis, np.int64)
+        cols[col] = _enum_column(col, names, codes)
+    peak_df = pl.DataFrame({**cols, **peaks}, nan_to_null=True)
     return prof_df, peak_df
 
 
@@ -191,36 +240,41 @@ def merge_frames(frames: list[TrialFrames], muscles: tuple[str, ...] | None = No
     for f in frames:
         parts.append(_offset_frames(f, offset, muscles))
         offset += len(f.simulations)
-    return to_store_frames(_concat_frames(parts))
+    return to_store_frames(parts)
 
 
 def _offset_frames(f: TrialFrames, offset: int, muscles=None) -> TrialFrames:
-    def shift(d):
-        return None if d is None else {k: (v + offset if k == "sim_key" else v) for k, v in d.items()}
-
-    return TrialFrames([dict(s, sim_key=s["sim_key"] + offset) for s in f.simulations], shift(f.profiles),
-                       shift(f.activations), tuple(muscles) if muscles is not None else f.muscles,
-                       shift(f.reaction_profiles), shift(f.reaction_peaks))
+    return TrialFrames([dict(s, sim_key=s["sim_key"] + offset) for s in f.simulations], f.sim_keys + offset,
+                       f.gait_pct, f.profiles, f.activations, tuple(muscles) if muscles is not None else f.muscles,
+                       f.reaction_profiles, f.reaction_peaks)
 
 
-def to_store_frames(frames: TrialFrames) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
+def to_store_frames(frames) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
     """(simulations, profiles, muscle_activations) polars frames with ``sim_key``, as
-    :func:`exopareto.store.append_simulations` takes them (NaN profile values → NULL)."""
-    sims = pl.DataFrame(frames.simulations, infer_schema_length=None,
-                        schema_overrides={k: v for k, v in _SIM_SCHEMA.items()
-                                          if frames.simulations and k in frames.simulations[0]})
+    :func:`exopareto.store.append_simulations` takes them (NaN profile values → NULL), of one
+    TrialFrames or a list of them (a write batch: each column is filled once, no concatenation
+    first)."""
+    parts = _as_parts(frames)
+    rows = [s for p in parts for s in p.simulations]
+    sims = pl.DataFrame(rows, infer_schema_length=None,
+                        schema_overrides={k: v for k, v in _SIM_SCHEMA.items() if rows and k in rows[0]})
     nulls = [c for c, t in sims.schema.items() if t == pl.Null]
     if nulls:
         sims = sims.with_columns(pl.col(nulls).cast(pl.Float64))
-    prof = pl.DataFrame(frames.profiles).fill_nan(None)
-    names = list(frames.muscles)
-    act = {k: v for k, v in frames.activations.items() if k != "muscle_idx"}
-    muscle = pl.Series("muscle", names, dtype=pl.Enum(names)).gather(
-        pl.Series(frames.activations["muscle_idx"].astype(np.int64)))
-    # the muscle names go to DuckDB as a dictionary-encoded (Enum) column: the stored VARCHARs are
-    # the same, without materialising one string per row first
-    acts = pl.DataFrame(act).with_columns(muscle).select(
-        "sim_key", "muscle", "gait_pct", "activation", "force_n", "metabolic_w")
+    prof = _long_columns(parts, "profiles")
+    prof = pl.DataFrame({"sim_key": prof.pop("sim_key"),
+                         "gait_pct": _tiled(parts, "profiles", lambda p: p.gait_pct, 1, np.float64), **prof},
+                        nan_to_null=True)
+    names = parts[0].muscles
+    if any(p.muscles != names for p in parts):
+        raise ValueError("frames of one write differ in their muscles")
+    act = _long_columns(parts, "activations")
+    acts = pl.DataFrame({
+        "sim_key": act.pop("sim_key"),
+        "muscle": _enum_column("muscle", names, _tiled(parts, "activations", lambda p: np.arange(len(names)), 1,
+                                                       np.int64)),
+        "gait_pct": _tiled(parts, "activations", lambda p: p.gait_pct, 2, np.float64),
+        **act})
     return sims, prof, acts
 
 
@@ -599,7 +653,8 @@ def muscles_frame(options: SolverOptions) -> pl.DataFrame:
 
 
 class _BatchWriter:
-    """Writes merged batches of results into the open store from one background thread.
+    """Writes batches of results (lists of :class:`TrialFrames`) into the open store from one
+    background thread.
 
     ``put`` hands over a batch; it blocks while one batch is being written and another waits
     (so at most two batches are held: memory stays bounded). An error in the thread is raised
@@ -620,16 +675,16 @@ class _BatchWriter:
 
     def _run(self) -> None:
         while True:
-            merged = self.queue.get()
-            if merged is None:
+            batch = self.queue.get()
+            if batch is None:
                 return
             if self.error is not None:
                 continue
             t0 = time.perf_counter()
             try:
-                sims, prof, acts = to_store_frames(merged)
-                rprof, rpeaks = reaction_store_frames(merged)
-                del merged
+                sims, prof, acts = to_store_frames(batch)
+                rprof, rpeaks = reaction_store_frames(batch)
+                del batch
                 store.append_simulations(self.con, self.source, self.first_id, sims, prof, acts,
                                          reaction_profiles=rprof, reaction_peaks=rpeaks)
             except BaseException as exc:  # noqa: BLE001 - re-raised in the main thread
@@ -640,9 +695,9 @@ class _BatchWriter:
         if self.error is not None:
             raise self.error
 
-    def put(self, merged: TrialFrames) -> None:
+    def put(self, batch: list[TrialFrames]) -> None:
         self._raise()
-        self.queue.put(merged)
+        self.queue.put(batch)
 
     def __enter__(self) -> "_BatchWriter":
         self.thread.start()
@@ -740,14 +795,14 @@ def _build_db(db_path, data_dir, *, extra_limits, jobs, options, progress, trial
                 status.update(s["status"] for s in frames.simulations)
                 buffer.append(frames)
                 del frames
-                if sum(len(f.simulations) for f in buffer) >= write_batch:
-                    writer.put(_concat_frames(buffer))
+                if sum(len(f) for f in buffer) >= write_batch:
+                    writer.put(buffer)          # the writer fills each column once: no copy here
                     buffer = []
                 done += unit.size
                 if progress:
                     progress(done, total, trials[unit.trial_index])
             if buffer:
-                writer.put(_concat_frames(buffer))
+                writer.put(buffer)
                 buffer = []
         t_write = writer.busy_s
         prov = provenance(data_dir, options, configs, checksum)
