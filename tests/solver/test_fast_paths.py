@@ -155,6 +155,31 @@ def test_pool_workers_use_one_blas_thread():
     assert threads and all(t == 1 for t in threads)
 
 
+def _niceness() -> int:
+    import os
+
+    return os.nice(0)
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "nice"), reason="POSIX niceness")
+def test_pool_workers_run_below_the_writer(monkeypatch):
+    """Workers are niced by WORKER_NICE (so the main process's writer thread keeps up), or by
+    EXOPARETO_WORKER_NICE; a negative or non-integer value is refused with its name."""
+    import os
+
+    base = os.nice(0)
+    with build.worker_pool(1) as pool:
+        assert pool.submit(_niceness).result() == min(19, base + build.WORKER_NICE)
+    monkeypatch.setenv("EXOPARETO_WORKER_NICE", "0")
+    with build.worker_pool(1) as pool:
+        assert pool.submit(_niceness).result() == base
+    assert os.nice(0) == base                      # the main process keeps its priority
+    for bad in ("-5", "ten"):
+        monkeypatch.setenv("EXOPARETO_WORKER_NICE", bad)
+        with pytest.raises(ValueError, match="EXOPARETO_WORKER_NICE"):
+            build.worker_nice()
+
+
 def test_reference_shortcut_equals_solving_every_frame(trial, geometry):
     """Frames of torque-limited configurations whose bound does not bind in the map's reference
     solution are copied, not iterated: the result equals solving every frame (the unique optimum),
