@@ -56,7 +56,8 @@ WRITER_MEMORY_LIMIT = "128MB"
 WRITE_BATCH_SIMULATIONS = 512
 #: Above this many simulations (the default grid has 2,226) the batch is halved
 #: (:data:`WRITE_BATCH_LARGE_GRID`). On fine grids the writer, not the solver, is the bottleneck,
-#: so a batch waits while another is written and a third accumulates: the main process peaked at
+#: so a batch waits while another is written and a third accumulates: before the workers were niced
+#: (:data:`WORKER_NICE`) the main process peaked at
 #: 666 MiB (6,930 grid) and 809 MiB (37,170) with 512, at 553 and 640–719 MiB with 256 (default
 #: grid, 512: ~600 MiB). On the default grid the writer keeps up and 512 is faster (build 10.4–11.2 s
 #: vs 11.1–12.2 s, same machine and hour: fewer, fuller inserts and a shorter checkpoint).
