@@ -102,6 +102,60 @@ class ConfigTable(DataTable):
     def _text(spec: Spec) -> Text:
         return Text(spec[0], style=spec[1], justify=spec[2])  # type: ignore[arg-type]
 
+    # ---- rendering: a cell cache that survives updates of other cells ------------------------
+    # Textual's DataTable keys its rendered-cell cache on one counter that every ``update_cell``
+    # bumps, so an input change that alters a quarter of the cells re-renders every visible cell
+    # (Rich padding and styling, ~0.1 ms each: most of the repaint after an input change,
+    # docs/app.md "Speed"). Here a cell is keyed on its own version instead, bumped when that cell
+    # is updated; any other change of the table (rows added or cleared, widths, resize, styles:
+    # Textual's counter moving without an ``update_cell`` of ours, or its caches cleared) drops
+    # this cache whole. The key holds everything the rendering depends on.
+    _OWN_CACHE_MAX = 20_000
+
+    def _own_cache(self) -> dict:
+        cache = self.__dict__.get("_cell_cache_own")
+        if cache is None or self._update_count != self.__dict__.get("_cell_cache_count"):
+            cache = self.__dict__["_cell_cache_own"] = {}
+            self.__dict__["_cell_cache_count"] = self._update_count
+            self.__dict__["_cell_versions"] = {}
+        return cache
+
+    def update_cell(self, row_key, column_key, value, *, update_width: bool = False) -> None:
+        own = self._own_cache()                       # (re)synchronised before the change
+        super().update_cell(row_key, column_key, value, update_width=update_width)
+        versions = self.__dict__["_cell_versions"]
+        cell = (str(getattr(row_key, "value", row_key)), str(getattr(column_key, "value", column_key)))
+        versions[cell] = versions.get(cell, 0) + 1
+        if own is self.__dict__.get("_cell_cache_own"):
+            self.__dict__["_cell_cache_count"] = self._update_count   # our own bump: keep the cache
+
+    def _render_cell(self, row_index: int, column_index: int, base_style, width: int,
+                     cursor: bool = False, hover: bool = False):
+        if row_index < 0 or column_index < 0:        # header and row labels: Textual's own cache
+            return super()._render_cell(row_index, column_index, base_style, width, cursor, hover)
+        cache = self._own_cache()
+        row_key = self._row_locations.get_key(row_index)
+        column_key = self._column_locations.get_key(column_index)
+        version = self.__dict__["_cell_versions"].get((str(row_key.value), str(column_key.value)), 0)
+        key = (row_key, column_key, row_index, column_index, version, base_style, width, cursor, hover,
+               self._show_hover_cursor, self._pseudo_class_state, self.cursor_type, self.show_cursor,
+               self.fixed_rows, self.fixed_columns, self.cell_padding)
+        lines = cache.get(key)
+        if lines is None:
+            lines = super()._render_cell(row_index, column_index, base_style, width, cursor, hover)
+            if len(cache) >= self._OWN_CACHE_MAX:
+                cache.clear()
+            cache[key] = lines
+        return lines
+
+    def _clear_caches(self) -> None:
+        super()._clear_caches()
+        self.__dict__.pop("_cell_cache_own", None)
+
+    def notify_style_update(self) -> None:
+        self.__dict__.pop("_cell_cache_own", None)
+        super().notify_style_update()
+
     def refresh(self, *regions, **kwargs):
         """Widget.refresh; a plain ``refresh()`` is held back while :meth:`_update_in_place`
         updates cells (``DataTable.update_cell`` refreshes the whole table on every call, ≈ 80 µs

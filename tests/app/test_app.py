@@ -564,10 +564,16 @@ def expected_cells(frame: pl.DataFrame, designs: dict) -> dict[str, list[tuple[s
     return out
 
 
+def rendered(table) -> list[list[tuple[str, object]]]:
+    """The table's visible lines as (text, style) segments."""
+    return [[(seg.text, seg.style) for seg in table.render_line(y)] for y in range(table.size.height)]
+
+
 async def test_table_cells_equal_the_calculator_after_in_place_updates_real_data(reference_db, monkeypatch):
     """Real data (reference grid): after every input change the table is updated in place (no
     rebuild), and every cell's text and style equals the calculator's result for the same settings,
-    evaluated afresh and formatted row by row; also after a rebuild (condition) and a sort."""
+    evaluated afresh and formatted row by row, and the lines on screen equal a fresh rendering;
+    also after a rebuild (condition) and a sort."""
     rebuilds = []
     clear = ConfigTable.clear
     monkeypatch.setattr(ConfigTable, "clear", lambda self, *a, **k: (rebuilds.append(1), clear(self, *a, **k))[1])
@@ -588,6 +594,11 @@ async def test_table_cells_equal_the_calculator_after_in_place_updates_real_data
             for key in keys:
                 got = [(str(c), str(c.style)) for c in table.get_row(key)]
                 assert got == cells[key], (label, key)
+            # what is on screen: the lines drawn with ConfigTable's per-cell render cache (cells not
+            # changed since the last repaint reused) equal the lines rendered afresh, all caches cleared
+            drawn = rendered(table)
+            table._clear_caches()
+            assert drawn == rendered(table), label
         check("start")
         n0 = len(rebuilds)
         for field, text in (("regen_efficiency", "40"), ("motor_mass_kg", "0.8"),
