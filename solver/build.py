@@ -338,6 +338,7 @@ def worker_geometry(trial: Trial, variant: str, joint_reactions: bool = True) ->
 def locked_trial_geometry(trial: Trial, variant: str, joint_reactions: bool = True) -> TrialGeometry:
     """:func:`~exopareto.solver.simulate.trial_geometry` under the per-process model lock (Dask
     runs it as one task per trial; workers may run several tasks in threads)."""
+    relax_malloc_trimming()
     with _GEOMETRY_LOCK:
         return trial_geometry(trial, variant, joint_reactions)
 
@@ -365,6 +366,45 @@ def limit_blas_threads() -> None:
     threadpool_limits(limits=1, user_api="blas")
 
 
+#: glibc ``mallopt`` parameters (<malloc.h>) and the values :func:`relax_malloc_trimming` sets:
+#: glibc's own upper bounds for its dynamic thresholds on 64-bit systems (mmap threshold
+#: ``DEFAULT_MMAP_THRESHOLD_MAX`` = 32 MiB, trim threshold twice the mmap threshold).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+MMAP_THRESHOLD_BYTES = 32 * 1024 * 1024
+TRIM_THRESHOLD_BYTES = 2 * MMAP_THRESHOLD_BYTES
+_MALLOC_RELAXED = False
+
+
+def relax_malloc_trimming() -> bool:
+    """Undo, in this worker process, the ``MALLOC_TRIM_THRESHOLD_=65536`` that Dask's nanny puts
+    in its workers' environment (``distributed.nanny.pre-spawn-environ``, to hand freed memory
+    back to the system promptly). Setting that variable also freezes glibc's mmap threshold at
+    128 KiB, so every NumPy array above 128 KiB — the solver's per-batch working arrays — is a
+    fresh ``mmap`` whose pages fault in on first touch and are unmapped on release. Measured on 2
+    cores (12 trials, static, a 2-worker LocalCluster): 1.7 s of system time against 0.1 s in the
+    local pool, for 2.4 s of user time (docs/solver.md "Scaling"). Here both thresholds are set to
+    glibc's own dynamic upper bounds (:data:`MMAP_THRESHOLD_BYTES`, :data:`TRIM_THRESHOLD_BYTES`),
+    so arrays are reused from the heap as in a normal process; a worker's memory stays bounded by
+    its work unit. Only when the variable is set (a Dask worker), only with glibc, not when
+    ``EXOPARETO_RELAX_MALLOC=0`` (keep the cluster's setting); once per process. Returns whether
+    the thresholds were changed."""
+    global _MALLOC_RELAXED
+    if (_MALLOC_RELAXED or "MALLOC_TRIM_THRESHOLD_" not in os.environ or not sys.platform.startswith("linux")
+            or os.environ.get("EXOPARETO_RELAX_MALLOC", "").strip() == "0"):
+        return False
+    _MALLOC_RELAXED = True
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # pragma: no cover - not glibc (e.g. musl): nothing to undo
+        return False
+    ok = mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES) == 1
+    ok = (mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES) == 1) and ok
+    return ok
+
+
 def solve_unit(trial: Trial, configs: list[Configuration], options: SolverOptions, first_key: int,
                geometry: TrialGeometry | None = None) -> TrialFrames:
     """Solve one work unit (runs on a worker) and return its store-ready rows.
@@ -387,8 +427,10 @@ def _solve_unit_args(args) -> TrialFrames:
 
 
 def solve_unit_on_worker(*args) -> TrialFrames:
-    """:func:`solve_unit` on a Dask worker (one BLAS thread: :func:`limit_blas_threads`)."""
+    """:func:`solve_unit` on a Dask worker (one BLAS thread: :func:`limit_blas_threads`; heap
+    arrays reused: :func:`relax_malloc_trimming`)."""
     limit_blas_threads()
+    relax_malloc_trimming()
     return solve_unit(*args)
 
 

@@ -206,3 +206,53 @@ def test_reference_shortcut_equals_solving_every_frame(trial, geometry):
     assert np.abs(np.concatenate([p.activation for p in parts]) - fast.activation).max() < 1e-12
     assert np.abs(np.concatenate([p.control for p in parts]) - fast.control).max() < 1e-12
     assert np.array_equal(np.concatenate([p.iterations for p in parts]) == 0, fast.iterations == 0)
+
+
+_FAULTS_SCRIPT = """
+import json, resource, numpy as np
+from exopareto.solver import build
+
+def faults():  # minor page faults of 50 allocations of a 1 MiB array, each freed at once
+    r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(50):
+        a = np.ones(1 << 17)
+        del a
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
+
+before = faults()
+relaxed = build.relax_malloc_trimming()
+faults()
+print(json.dumps([before, relaxed, faults()]))
+"""
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="glibc mallopt")
+@pytest.mark.parametrize("opt_out", [False, True])
+def test_dask_worker_malloc_trimming_is_relaxed(opt_out):
+    """In a process with Dask's MALLOC_TRIM_THRESHOLD_=65536, every 1 MiB array is a fresh mmap
+    (256 pages faulted in, unmapped on release); after relax_malloc_trimming the heap is reused
+    (no faults). EXOPARETO_RELAX_MALLOC=0 keeps the cluster's setting."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, MALLOC_TRIM_THRESHOLD_="65536")
+    env.pop("EXOPARETO_RELAX_MALLOC", None)
+    if opt_out:
+        env["EXOPARETO_RELAX_MALLOC"] = "0"
+    out = subprocess.run([sys.executable, "-c", _FAULTS_SCRIPT], env=env, capture_output=True, text=True,
+                         check=True).stdout
+    before, relaxed, after = json.loads(out.strip().splitlines()[-1])
+    assert before >= 50 * 200                      # ~256 faults per MiB: mmap'd afresh each time
+    if opt_out:
+        assert not relaxed and after >= 50 * 200
+    else:
+        assert relaxed and after <= 50 * 5
+
+
+def test_malloc_trimming_left_alone_outside_dask(monkeypatch):
+    """The local pool's workers (no MALLOC_TRIM_THRESHOLD_) are not touched."""
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    monkeypatch.setattr(build, "_MALLOC_RELAXED", False)
+    assert build.relax_malloc_trimming() is False
