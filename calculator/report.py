@@ -152,7 +152,8 @@ def _rng(r: dict, fmt="{:.1f}") -> str:
 
 def format_report(rep: dict) -> str:
     """Human-readable tables of :func:`build_report`'s dict."""
-    L = [f"exopareto report — source '{rep['source']}' ({rep['db']})",
+    preset = f", preset {rep['preset']}" if rep.get("preset") else ""
+    L = [f"exopareto report — source '{rep['source']}' ({rep['db']}){preset}",
          "power: W/kg body mass, both legs, hip + knee; reduction: % of the unassisted rate; mean ± SD over trials",
          LABEL_LEGEND]
     for cond, c in rep["conditions"].items():

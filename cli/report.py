@@ -12,7 +12,7 @@ import argparse
 
 from . import jsonout
 
-from exopareto.calculator.parameters import DEFAULT_DESIGNS, PARAMETERS, Parameter, parameter
+from exopareto.calculator.parameters import DEFAULT_DESIGNS, PARAMETERS, PRESET_NAMES, Parameter, parameter
 from exopareto.calculator.settings import Settings
 
 #: Settings the report sets itself (``--condition``; η is swept from 0 to ``--eta``).
@@ -49,7 +49,8 @@ def _set_pair(text: str) -> tuple[str, object]:
 
 
 def settings_from_args(args: argparse.Namespace, condition: str = "noload") -> Settings:
-    """Settings from the report's command-line flags (unset flags keep the defaults)."""
+    """Settings from the report's command-line flags: the defaults of ``--preset`` (the study's
+    unless given), then every flag and ``--set`` given on top."""
     kw: dict[str, object] = dict(getattr(args, "sets", None) or [])
     for p in PARAMETERS.values():
         if p.cli_flag and p.name not in REPORT_OWN:
@@ -57,7 +58,7 @@ def settings_from_args(args: argparse.Namespace, condition: str = "noload") -> S
             if v is not None:
                 kw[p.name] = v
     kw["condition"] = condition
-    return Settings(**kw).validate()
+    return Settings.from_preset(getattr(args, "preset", None) or "study", **kw)
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -72,6 +73,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     base = settings_from_args(args, conds[0])
     rep = build_report(grid, base, eta_max=args.eta, conditions=conds,
                        designs=args.design or DEFAULT_DESIGNS)
+    rep = {"preset": args.preset, **rep}
     if args.json:
         print(jsonout.dumps(rep, indent=2))
     else:
@@ -94,6 +96,10 @@ def add_report_arguments(r: argparse.ArgumentParser) -> None:
     eta = PARAMETERS["regen_efficiency"]
     r.add_argument("--db", default=None, help="store file (default: $EXOPARETO_DB or ./exopareto.duckdb)")
     r.add_argument("--source", default="exopareto", help="source: exopareto | reference (default exopareto)")
+    r.add_argument("--preset", choices=PRESET_NAMES, default="study",
+                   help="defaults of every setting before the flags below: 'study' = the reference study's "
+                        "post-processing (default, as the app opens), 'consistent' = our consistent choices "
+                        "(docs/calculator.md \"Presets\")")
     r.add_argument("--condition", choices=PARAMETERS["condition"].choices + ("both",), default="both",
                    help="condition(s) to report (default both)")
     r.add_argument("--eta", type=float, default=eta.maximum,

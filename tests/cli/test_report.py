@@ -55,3 +55,37 @@ def test_report_text_and_flags(reference_db, capsys):
     assert main(["report", "--db", str(reference_db), "--source", "reference", "--eta", "0.9"]) == 2
     err = capsys.readouterr().err
     assert "design" in err and "regen_efficiency" in err
+
+
+def test_report_preset_consistent(reference_db, capsys):
+    """`--preset consistent`: the report's settings are that preset's (flags and --set on top), and
+    on the real reference grid the ideal devices' SD follows the preset's denominator exactly:
+    plain means in both presets, SD with n − 1 (consistent) = SD with n (study) · √(n/(n − 1))."""
+    import math
+
+    from exopareto.calculator.settings import Settings
+    from exopareto.cli import main
+
+    args = ["report", "--db", str(reference_db), "--source", "reference", "--condition", "loaded", "--json"]
+    assert main(args) == 0
+    study = json.loads(capsys.readouterr().out)
+    assert main(args + ["--preset", "consistent"]) == 0
+    cons = json.loads(capsys.readouterr().out)
+    assert study["preset"] == "study" and cons["preset"] == "consistent"
+    expect = {k: v for k, v in Settings.from_preset("consistent", condition="loaded").__dict__.items()
+              if k != "condition"}
+    assert cons["settings"] == json.loads(json.dumps(expect))
+    assert cons["settings"] != study["settings"]
+    for s_row, c_row in zip(study["conditions"]["loaded"]["ideal"], cons["conditions"]["loaded"]["ideal"]):
+        n = s_row["n_trials"]
+        assert c_row["device"] == s_row["device"] and c_row["n_trials"] == n
+        assert c_row["reduction_pct_mean"] == pytest.approx(s_row["reduction_pct_mean"], rel=1e-12)
+        assert c_row["reduction_pct_sd"] == pytest.approx(s_row["reduction_pct_sd"] * math.sqrt(n / (n - 1)),
+                                                          rel=1e-9)
+    # a flag on top of the preset wins over the preset's value
+    assert main(args + ["--preset", "consistent", "--set", "outlier_filter=tukey"]) == 0
+    tuned = json.loads(capsys.readouterr().out)
+    assert tuned["settings"]["outlier_filter"] == "tukey" and tuned["settings"]["sd_denominator"] == "n-1"
+    assert main(["report", "--db", str(reference_db), "--source", "reference", "--condition", "loaded",
+                 "--preset", "consistent"]) == 0
+    assert "preset consistent" in capsys.readouterr().out.splitlines()[0]
