@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -64,12 +66,21 @@ def test_every_json_command_prints_strict_json(tmp_path, data_dir, capsys):
     cmds = json_commands()
     assert set(cmds) == set(argv), "a --json command is not covered here: add it"
     for name in argv:   # in this order: build-db writes the store the later ones read
-        rc = main(name.split() + argv[name] + ["--json"])
-        cap = capsys.readouterr()
-        if name == "validate opensim" and rc == 2 and "pip install" in cap.err:
+        if name == "validate opensim":
+            # in a process of its own: OpenSim 4.6 bundles a libcasadi that cannot share a process
+            # with PyPI's casadi (either import order fails; tests/solver/test_opensim.py), so loading
+            # it here would break every later in-process dynamic-mode test (or fail, casadi first)
+            proc = subprocess.run([sys.executable, "-m", "exopareto.cli", *name.split(), *argv[name], "--json"],
+                                  capture_output=True, text=True, timeout=300)
+            rc, out, err = proc.returncode, proc.stdout, proc.stderr
+        else:
+            rc = main(name.split() + argv[name] + ["--json"])
+            cap = capsys.readouterr()
+            out, err = cap.out, cap.err
+        if name == "validate opensim" and rc == 2 and "pip install" in err:
             continue   # the optional OpenSim extra is not installed: one clear line, no JSON
-        assert rc == 0, (name, cap.out[-500:], cap.err[-500:])
-        _strict(cap.out)
+        assert rc == 0, (name, out[-500:], err[-500:])
+        _strict(out)
     # the unassisted run has not-applicable (NaN) actuator figures: they are null, not NaN
     main(["run"] + argv["run"] + ["--json"])
     doc = _strict(capsys.readouterr().out)
