@@ -8,7 +8,7 @@ Reads both sources from one store (read-only); the reference numbers are only co
 never fed into, our results. Also reproduces the study's own post-processing on both grids
 (`solver reproduce`, presets study and consistent) and re-solves the full grid under alternative
 modelling choices (muscle set, specific tension, frames per cycle, ideal cost: six variants × 42
-trials × 53 configurations, ≈ 1–2 min per variant on 2 cores; skip with --no-sensitivity).
+trials × 53 configurations, 4–15 s per variant on 2 cores, ≈ 1 min in all; skip with --no-sensitivity).
 Progress goes to stderr.
 """
 
