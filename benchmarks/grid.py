@@ -2,6 +2,7 @@
 
     python benchmarks/grid.py                         # the default grid (2,226 simulations)
     python benchmarks/grid.py --limits 30:70:2        # the 37,170-simulation grid
+    python benchmarks/grid.py --limits 30:70:1 --max-simulations 150000   # the 1 N·m grid (141,330)
     python benchmarks/grid.py --executor dask --dask-workers 2       # on a 2-worker LocalCluster
     python benchmarks/grid.py --mode dynamic --trials 2               # a subset (dynamic is slow)
 
@@ -103,6 +104,8 @@ def cpu_seconds() -> float:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--limits", help="extra torque limits, N·m, as `solver build-db --limits` (e.g. 30:70:2)")
+    ap.add_argument("--max-simulations", type=int, default=None, metavar="N",
+                    help="as `solver build-db --max-simulations` (the 1 N·m grid, 141,330 simulations, needs it)")
     ap.add_argument("--jobs", type=int, default=build.default_jobs(), help="local worker processes")
     ap.add_argument("--frames", type=int, help="frames per cycle (default 500 static, 100 dynamic)")
     ap.add_argument("--mode", choices=["static", "dynamic"], default="static")
@@ -150,6 +153,7 @@ def main() -> int:
                 scheduler = cluster.scheduler_address
             t_cluster = time.perf_counter() - t
             summary = build.build_db(db, extra_limits=extra, jobs=args.jobs, options=opts, trial_filter=trial_filter,
+                                     max_simulations=args.max_simulations,
                                      executor=args.executor, scheduler=scheduler,
                                      progress=build.progress_printer(sys.stderr) if args.progress else None)
             if cluster is not None:
