@@ -85,7 +85,7 @@ def _cell(col: Column, row: dict) -> str:
     text = col.fmt(row.get(col.value))
     if col.sd is not None and text != "–":
         sd = row.get(col.sd)
-        if sd is not None and not (isinstance(sd, float) and math.isnan(sd)):
+        if not _missing(sd):
             text = f"{text}±{col.fmt(sd)}"
     return text
 

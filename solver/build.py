@@ -172,11 +172,16 @@ def _as_parts(frames) -> list[TrialFrames]:
     return [frames] if isinstance(frames, TrialFrames) else list(frames)
 
 
-def _long_columns(parts: list[TrialFrames], field: str, inner: tuple[int, ...] | None = None) -> dict[str, np.ndarray]:
+def _block_shapes(parts: list[TrialFrames], field: str) -> list[tuple[int, ...]]:
+    """The block shape, (c, *inner), of each part's ``field`` (all its arrays share it)."""
+    return [next(iter(getattr(p, field).values())).shape for p in parts]
+
+
+def _long_columns(parts: list[TrialFrames], field: str) -> dict[str, np.ndarray]:
     """Long-format columns of the blocks ``field`` of ``parts``: ``sim_key`` and one array per value
     column (rows ordered simulation, then the block's inner axes), written once into arrays
-    allocated for all parts. Blocks of shape (c, *inner)."""
-    shapes = [getattr(p, field)[next(iter(getattr(p, field)))].shape for p in parts]
+    allocated for all parts."""
+    shapes = _block_shapes(parts, field)
     n = sum(int(np.prod(s)) for s in shapes)
     names = list(getattr(parts[0], field))
     out = {"sim_key": np.empty(n, np.int64)}
@@ -194,7 +199,7 @@ def _long_columns(parts: list[TrialFrames], field: str, inner: tuple[int, ...] |
 
 def _tiled(parts: list[TrialFrames], field: str, values_of, axis: int, dtype) -> np.ndarray:
     """A key column that repeats ``values_of(part)`` along ``axis`` of each part's blocks."""
-    shapes = [getattr(p, field)[next(iter(getattr(p, field)))].shape for p in parts]
+    shapes = _block_shapes(parts, field)
     out = np.empty(sum(int(np.prod(s)) for s in shapes), dtype)
     i = 0
     for p, shape in zip(parts, shapes):
