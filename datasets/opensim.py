@@ -30,6 +30,11 @@ ANGLE_RANGE_DEG = {"hip_flexion": (-40.0, 80.0), "knee_angle": (-10.0, 120.0)}
 MOMENT_ABS_MAX_NM = 1000.0
 #: Plausible ankle angle (deg, dorsiflexion positive) of walking; catches degrees/radians mix-ups.
 ANKLE_RANGE_DEG = (-45.0, 40.0)
+#: Plausible frontal/transverse hip angles of walking (deg; adduction, internal rotation positive):
+#: walking spans about ±15° (Rajagopal walk README §5 of the shared data; Perry & Burnfield 2010,
+#: Gait Analysis, ch. 8), MyoLeg's joint ranges are −50…30° and −40…40°; the bounds catch
+#: degrees/radians mix-ups and swapped columns.
+FRONTAL_HIP_RANGE_DEG = {"hip_adduction": (-45.0, 45.0), "hip_rotation": (-45.0, 45.0)}
 #: Toe-off ≈ phase of peak knee-flexion velocity + this offset (% cycle), when no event is given.
 #: Calibrated on the 36 bonab2021 trials with usable events (noload +1.0 %, loaded +2.1 %, all
 #: +1.5 %; leave-one-out RMS error 1.5 % of the cycle, max 3.3 %).
@@ -376,8 +381,17 @@ def trial_from_opensim(kinematics_path: str | os.PathLike, moments_path: str | o
         ankle = dict(ankle_angle_rad=a_rad, ankle_angle_speed_rad_s=a_speed, ankle_moment_nm=a_mom,
                      ankle_source="measured")
         notes.append(f"ankle_angle_{side}: measured (IK + ID)")
+    frontal = {}
+    if all(kin.has(f"{c}_{side}") and mom.has(f"{c}_{side}_moment") for c in FRONTAL_HIP_RANGE_DEG):
+        # data with the frontal/transverse hip: measured (the frontal-hip model variant balances it)
+        for c, rng in FRONTAL_HIP_RANGE_DEG.items():
+            q, qd, mq = measured_coordinate_curves(kinematics_path, moments_path, c, rng, start_s=start_s,
+                                                   end_s=end_s, n_frames=n_frames, side=side, in_degrees=degrees)
+            frontal.update({f"{c}_rad": q, f"{c}_speed_rad_s": qd, f"{c}_moment_nm": mq})
+        frontal["frontal_hip_source"] = "measured"
+        notes.append(f"hip_adduction_{side}, hip_rotation_{side}: measured (IK + ID)")
     return Trial(
-        **ankle,
+        **ankle, **frontal,
         subject_id=subject_id, trial=int(trial), condition=condition, body_mass_kg=mass,
         cycle_duration_s=duration, toe_off_pct=pct, toe_off_estimated=estimated,
         primary_leg=leg, gait_pct=100.0 * phase,
@@ -396,22 +410,33 @@ def measured_ankle_curves(ik_path, id_path, *, start_s: float, end_s: float, n_f
     [start_s, end_s], on gait_pct = 100·k/n_frames: (angle rad, speed rad/s, moment N·m): linear interpolation, the end − start drift
     removed and the loaders' Fourier fit (as :func:`exopareto.datasets.opensim.trial_from_opensim`
     does for the hip and knee)."""
+    return measured_coordinate_curves(ik_path, id_path, "ankle_angle", ANKLE_RANGE_DEG, start_s=start_s,
+                                      end_s=end_s, n_frames=n_frames, side=side, in_degrees=in_degrees)
+
+
+def measured_coordinate_curves(ik_path, id_path, coordinate: str, range_deg: tuple[float, float], *, start_s: float,
+                               end_s: float, n_frames: int, side: str = "r", in_degrees: bool | None = None
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Measured rotational coordinate ``<coordinate>_<side>`` of an OpenSim IK and ID file over one cycle
+    (:func:`measured_ankle_curves` for any coordinate): (angle rad, speed rad/s, moment N·m) on
+    gait_pct = 100·k/n_frames; an angle outside ``range_deg`` (deg) is refused (units)."""
     kin, mom = read_storage(ik_path), read_storage(id_path)
     degrees = in_degrees if in_degrees is not None else (kin.in_degrees if kin.in_degrees is not None else True)
     fit_n = 1000
     grid = start_s + (end_s - start_s) * np.arange(fit_n + 1) / fit_n
     out = []
-    for st, label, scale in ((kin, f"ankle_angle_{side}", math.pi / 180 if degrees else 1.0),
-                             (mom, f"ankle_angle_{side}_moment", 1.0)):
+    for st, label, scale in ((kin, f"{coordinate}_{side}", math.pi / 180 if degrees else 1.0),
+                             (mom, f"{coordinate}_{side}_moment", 1.0)):
         if start_s < st.time[0] - 1e-9 or end_s > st.time[-1] + 1e-9:
             raise DataError(f"cycle [{start_s:g}, {end_s:g}] s is outside the file's time range "
                             f"[{st.time[0]:g}, {st.time[-1]:g}] s", file=st.path, field="time")
         y = np.interp(grid, st.time, st.column(label)) * scale
         if st is kin:
-            lo, hi = ANKLE_RANGE_DEG
+            lo, hi = range_deg
             bad = np.flatnonzero((np.degrees(y) < lo) | (np.degrees(y) > hi))
             if bad.size:
-                raise DataError(f"ankle angle {np.degrees(y[bad[0]]):g}° outside {lo:g}…{hi:g}° (check inDegrees)",
+                what = "ankle" if coordinate == "ankle_angle" else coordinate.replace("_", " ")
+                raise DataError(f"{what} angle {np.degrees(y[bad[0]]):g}° outside {lo:g}…{hi:g}° (check inDegrees)",
                                 file=st.path, field=label)
         phase = np.arange(fit_n + 1) / fit_n
         out.append((y - (y[-1] - y[0]) * phase)[:-1])

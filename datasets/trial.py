@@ -9,6 +9,17 @@ import numpy as np
 CONDITIONS = ("noload", "loaded")
 
 
+#: Trial fields (angle rad, speed rad/s, net moment N·m) of each coordinate a model variant can
+#: solve, by the coordinate's name (OpenSim Rajagopal names without the side suffix).
+COORDINATE_FIELDS = {
+    "hip_flexion": ("hip_flexion_rad", "hip_flexion_speed_rad_s", "hip_moment_nm"),
+    "knee_angle": ("knee_angle_rad", "knee_angle_speed_rad_s", "knee_moment_nm"),
+    "ankle_angle": ("ankle_angle_rad", "ankle_angle_speed_rad_s", "ankle_moment_nm"),
+    "hip_adduction": ("hip_adduction_rad", "hip_adduction_speed_rad_s", "hip_adduction_moment_nm"),
+    "hip_rotation": ("hip_rotation_rad", "hip_rotation_speed_rad_s", "hip_rotation_moment_nm"),
+}
+
+
 @dataclass(frozen=True)
 class Trial:
     """One gait cycle of one trial, on a uniform periodic gait-% grid.
@@ -58,10 +69,32 @@ class Trial:
     ankle_moment_nm: np.ndarray | None = None
     #: 'measured' (from the data) or 'estimated' (:func:`exopareto.datasets.ankle.with_estimated_ankle`); '' = none
     ankle_source: str = ""
+    #: Frontal- and transverse-plane hip: adduction angle (rad, adduction positive) and internal
+    #: rotation angle (rad, internal rotation positive), their speeds (rad/s) and net moments (N·m,
+    #: positive in the coordinate's positive direction: stance abduction moment < 0), OpenSim's
+    #: convention (Rajagopal ``hip_adduction_<side>``, ``hip_rotation_<side>``); None when the data
+    #: has none (the frontal-hip model variant then estimates them, :mod:`exopareto.datasets.hip_frontal`).
+    hip_adduction_rad: np.ndarray | None = None
+    hip_adduction_speed_rad_s: np.ndarray | None = None
+    hip_adduction_moment_nm: np.ndarray | None = None
+    hip_rotation_rad: np.ndarray | None = None
+    hip_rotation_speed_rad_s: np.ndarray | None = None
+    hip_rotation_moment_nm: np.ndarray | None = None
+    #: 'measured' (from the data) or 'estimated' (:func:`exopareto.datasets.hip_frontal.with_estimated_frontal_hip`); '' = none
+    frontal_hip_source: str = ""
     #: Measured unassisted gross metabolic rate of the trial (W/kg of body mass, indirect
     #: calorimetry), when the user supplies one (:mod:`exopareto.datasets.measured`): then the
     #: whole-body denominator of every % reduction (docs/metabolics.md); None = not measured.
     measured_metabolic_w_per_kg: float | None = None
+
+    def coordinate(self, name: str) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+        """(angle rad, speed rad/s, net moment N·m) of the solved coordinate ``name`` (one of
+        :data:`COORDINATE_FIELDS`); None entries when the trial lacks that coordinate."""
+        try:
+            fields = COORDINATE_FIELDS[name]
+        except KeyError:
+            raise ValueError(f"unknown coordinate {name!r}; known: {', '.join(COORDINATE_FIELDS)}") from None
+        return tuple(getattr(self, f) for f in fields)
 
     @property
     def key(self) -> tuple[str, int, str]:

@@ -595,7 +595,11 @@ def variants(data: Path, window: str = "full") -> dict:
     cache = cache_dir(data)
     stored = cache / ("variants.json" if window == "full" else f"variants_{window}.json")
     if stored.is_file():
-        return json.loads(stored.read_text())
+        out = json.loads(stored.read_text())
+        if window != "full" or all(k in out for k in myoleg_variant_keys()):
+            return out
+        # a cache made before a MyoLeg variant existed: add the missing MyoLeg rows only
+        return _add_myoleg_variants(data, out, stored)
     adjusted = json.loads((cache / "adjusted" / "summary.json").read_text())
     rra2 = json.loads((cache / "rra2" / "summary.json").read_text())
     ident = json.loads((cache / "id" / "summary.json").read_text())
@@ -624,6 +628,47 @@ def variants(data: Path, window: str = "full") -> dict:
     return out
 
 
+def _add_myoleg_variants(data: Path, out: dict, stored: Path) -> dict:
+    """``out`` (the cached full-stride variants) with the MyoLeg rows it lacks solved and stored."""
+    cache = cache_dir(data)
+    adjusted = json.loads((cache / "adjusted" / "summary.json").read_text())
+    rra2 = json.loads((cache / "rra2" / "summary.json").read_text())
+    ident = json.loads((cache / "id" / "summary.json").read_text())
+    kin = _strictly_increasing_copy(Path(rra2["kinematics"]), cache / "rra2" / "kinematics_q_clean.sto")
+    from exopareto.datasets.opensim import read_storage
+
+    end_s = min(VARIANT_WINDOWS["full"][1], float(read_storage(kin).time[-1]),
+                float(read_storage(ident["moments"]).time[-1]))
+    names, configs = zip(*_our_configs())
+    out.update(myoleg_variants(kin, Path(ident["moments"]), end_s, adjusted["mass_kg"], configs, names,
+                               skip=set(out)))
+    stored.write_text(json.dumps(out, indent=1, default=float))
+    return out
+
+
+#: The MyoLeg variants compared with CMC: (label, variant); their trial carries the stride's measured
+#: ankle and frontal hip (trial_from_opensim), used by the variants that solve them.
+MYOLEG_VARIANTS = (("sagittal hip–knee", "sagittal_hk"), ("+ ankle", "sagittal_hka"),
+                   ("+ frontal hip", "hka_frontal"))
+#: (muscle model, fibre damping, σ label, σ Pa) of each MyoLeg row.
+def _myoleg_muscle_models():
+    from exopareto.solver import muscle
+
+    return (("static", "none", "σ 0.25 MPa", muscle.SPECIFIC_TENSION_PA),
+            ("damped", "millard", "σ 0.25 MPa", muscle.SPECIFIC_TENSION_PA),
+            ("damped", "millard", "σ 0.6 MPa", muscle.RAJAGOPAL2016_SPECIFIC_TENSION_PA))
+
+
+def _myoleg_key(mname: str, label: str, variant: str, sigma_label: str) -> str:
+    return f"MyoLeg {mname} / {label} ({variant}), {sigma_label}"
+
+
+def myoleg_variant_keys() -> list[str]:
+    """The keys of every MyoLeg row :func:`myoleg_variants` makes."""
+    return [_myoleg_key(mname, label, variant, sl) for label, variant in MYOLEG_VARIANTS
+            for mname, _, sl, _ in _myoleg_muscle_models()]
+
+
 def _strictly_increasing_copy(src: Path, dst: Path) -> Path:
     """RRA writes its last time twice at 8 digits (…1.987, 1.987): drop rows whose time does not
     increase, keeping the header, so the storage reader accepts the file."""
@@ -643,28 +688,25 @@ def _strictly_increasing_copy(src: Path, dst: Path) -> Path:
     return dst
 
 
-def myoleg_variants(kin: Path, moments: Path, end_s: float, mass_kg: float, configs, names) -> dict:
+def myoleg_variants(kin: Path, moments: Path, end_s: float, mass_kg: float, configs, names,
+                    skip: set[str] = frozenset()) -> dict:
     """The product's own MyoLeg solver (one averaged leg × 2) on the same stride's left-leg hip/knee
-    (and measured ankle for ``sagittal_hka``): default σ = 0.6 MPa, and σ = 0.25 MPa as CMC's probe."""
-    import dataclasses
-
-    from exopareto.datasets.ankle import measured_ankle
+    (and its measured ankle and frontal hip for the variants that solve them): default σ = 0.6 MPa,
+    and σ = 0.25 MPa as CMC's probe. Rows whose key is in ``skip`` are not solved."""
     from exopareto.datasets.opensim import trial_from_opensim
-    from exopareto.solver import muscle
     from exopareto.solver.simulate import SolverOptions, simulate_trial
 
     trial = trial_from_opensim(kin, moments, start_s=STRIDE_S[0], end_s=end_s, subject_id="11", trial=1,
                                condition="noload", body_mass_kg=mass_kg, toe_off_s=1.5892, side="l", n_frames=500)
-    a = measured_ankle(kin, moments, start_s=STRIDE_S[0], end_s=end_s, n_frames=500, side="l")
-    with_ankle = dataclasses.replace(trial, ankle_angle_rad=a.angle_rad, ankle_angle_speed_rad_s=a.speed_rad_s,
-                                     ankle_moment_nm=a.moment_nm, ankle_source="measured")
+    if trial.ankle_source != "measured" or trial.frontal_hip_source != "measured":
+        raise RuntimeError(f"{kin}: expected the measured ankle and frontal hip of the left leg")
     out = {}
-    for label, variant, tr in (("sagittal hip–knee", "sagittal_hk", trial), ("+ ankle", "sagittal_hka", with_ankle)):
-        for mname, damping, sigma_label, sigma in (
-                ("static", "none", "σ 0.25 MPa", muscle.SPECIFIC_TENSION_PA),
-                ("damped", "millard", "σ 0.25 MPa", muscle.SPECIFIC_TENSION_PA),
-                ("damped", "millard", "σ 0.6 MPa", muscle.RAJAGOPAL2016_SPECIFIC_TENSION_PA)):
-            key = f"MyoLeg {mname} / {label} ({variant}), {sigma_label}"
+    for label, variant in MYOLEG_VARIANTS:
+        for mname, damping, sigma_label, sigma in _myoleg_muscle_models():
+            key = _myoleg_key(mname, label, variant, sigma_label)
+            if key in skip:
+                continue
+            tr = trial
             t0 = time.perf_counter()
             try:
                 opts = SolverOptions(variant=variant, ideal_cost="control", specific_tension_pa=sigma,

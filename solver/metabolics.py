@@ -502,7 +502,7 @@ RAJAGOPAL_SUBJECT11_MUSCLE_RATE_W_PER_KG: dict[str, float] = {
 
 #: The sagittal coordinates each MyoLeg variant balances, as keys of the table above.
 _VARIANT_COORDINATES = {"sagittal_hk": "hip_flexion+knee", "sagittal_hk_gas": "hip_flexion+knee",
-                        "sagittal_hka": "hip_flexion+knee+ankle"}
+                        "sagittal_hka": "hip_flexion+knee+ankle", "hka_frontal": "hip_3d+knee+ankle"}
 
 #: Trunk and arm muscles: 0 W/kg. Neither this model nor the reference study's (its Rajagopal-based
 #: model drives the lumbar and arm joints by torque actuators without metabolic cost) has them, so
@@ -518,7 +518,8 @@ def unmodelled_fraction(variant: str) -> float | None:
     (unassisted; the device cannot reach the unmodelled muscles, so the same W/kg is added to
     every assisted rate of the trial). f = (full-leg rate / rate of the variant's coordinates) − 1
     on the Rajagopal model of the study's subject (:data:`RAJAGOPAL_SUBJECT11_MUSCLE_RATE_W_PER_KG`)
-    + :data:`TRUNK_ARMS_FRACTION`: 0.244 for ``sagittal_hka`` (the frontal/transverse hip),
+    + :data:`TRUNK_ARMS_FRACTION`: 0 for ``hka_frontal`` (it balances every leg coordinate the
+    Rajagopal model does not lock), 0.244 for ``sagittal_hka`` (the frontal/transverse hip),
     0.657 for ``sagittal_hk``/``sagittal_hk_gas`` (also the ankle). A *fraction* rather than W/kg
     because MyoLeg's muscles cost less than the OpenSim model's at the same coordinates (same trial,
     hip + knee + ankle: 3.56 vs 5.12 W/kg gross): the missing muscles are taken to cost what the

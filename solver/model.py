@@ -72,6 +72,11 @@ _ANKLE_ONLY = ("soleus", "tibant", "tibpost", "perbrev", "perlong", "edl", "ehl"
 
 #: Degrees of freedom of the ankle variant (the data's names, OpenSim signs: ankle dorsiflexion +).
 DOFS_ANKLE = DOFS + ("ankle_angle",)
+#: Frontal- and transverse-plane hip coordinates (OpenSim signs: adduction +, internal rotation +).
+FRONTAL_HIP_DOFS = ("hip_adduction", "hip_rotation")
+#: Degrees of freedom of the frontal-hip variant: the ankle variant's, then the frontal hip (the
+#: first three columns stay those of ``sagittal_hka``; the devices act on columns 0 and 1 only).
+DOFS_FRONTAL = DOFS_ANKLE + FRONTAL_HIP_DOFS
 
 
 @dataclass(frozen=True)
@@ -90,6 +95,11 @@ class Variant:
     def has_ankle(self) -> bool:
         """True when the ankle angle is a solved coordinate (it then comes from the trial)."""
         return "ankle_angle" in self.dofs
+
+    @property
+    def has_frontal_hip(self) -> bool:
+        """True when hip adduction and rotation are solved coordinates (they then come from the trial)."""
+        return all(d in self.dofs for d in FRONTAL_HIP_DOFS)
 
 
 VARIANTS: dict[str, Variant] = {
@@ -124,6 +134,20 @@ VARIANTS: dict[str, Variant] = {
         allow_ankle_crossing=_GASTROCNEMII + _ANKLE_ONLY,
         dofs=DOFS_ANKLE,
     ),
+    "hka_frontal": Variant(
+        name="hka_frontal",
+        description=(
+            "Right leg, DOFs hip_flexion + knee_angle + ankle_angle + hip_adduction + hip_rotation; "
+            "the 40 muscles of sagittal_hka (every MyoLeg right-leg muscle: each crosses the hip, the "
+            "knee or the ankle). Balances the frontal (adduction) and transverse (rotation) hip moments "
+            "as well, so the hip abductors (gluteus medius/minimus, TFL) carry the stance abduction "
+            "moment. Ankle and frontal-hip angles and moments come from the trial (measured, or "
+            "estimated: exopareto.datasets.ankle, exopareto.datasets.hip_frontal). Devices act on hip "
+            "flexion and knee only. Subtalar and mtp held at 0 rad."),
+        muscles=_HIP_ONLY + _HIP_AND_KNEE + _KNEE_ONLY + _GASTROCNEMII + _ANKLE_ONLY,
+        allow_ankle_crossing=_GASTROCNEMII + _ANKLE_ONLY,
+        dofs=DOFS_FRONTAL,
+    ),
 }
 
 
@@ -134,8 +158,10 @@ class MuscleGeometry:
     - ``length_m``: musculotendon length (MuJoCo ``actuator_length``).
     - ``velocity_m_s``: musculotendon lengthening velocity Σ_j (dL/dq_j)·q̇_j (lengthening > 0).
     - ``moment_arm_m`` (n, m, j): [..., 0] about hip_flexion, [..., 1] about knee_angle and, in the
-      ankle variant (j = 3), [..., 2] about ankle_angle; OpenSim sign r = −dL/dq (positive = tension
-      produces a moment in the coordinate's positive direction: flexion, dorsiflexion).
+      ankle variant (j = 3), [..., 2] about ankle_angle, in the frontal-hip variant (j = 5) also
+      [..., 3] about hip_adduction and [..., 4] about hip_rotation; OpenSim sign r = −dL/dq (positive
+      = tension produces a moment in the coordinate's positive direction: flexion, dorsiflexion,
+      adduction, internal rotation).
     - ``norm_fiber_length``: MuJoCo's normalised length l̃ = range₀ + (L − lengthrange₀)/L0.
     - ``norm_fiber_velocity``: velocity in L0/s (rigid tendon: fibre velocity = MTU velocity).
     - ``active_force_n``: tension per unit activation, F0·f_L(l̃)·f_V(ṽ) ≥ 0.
@@ -479,6 +505,12 @@ class MuscleModel:
         self.ankle_range_rad = tuple(float(v) for v in m.jnt_range[self._ankle_jid])
         self.hip_range_rad = tuple(float(v) for v in m.jnt_range[self._hip_jid])
         self.knee_range_rad = tuple(float(v) for v in m.jnt_range[self._knee_jid])
+        # frontal/transverse hip: same joint axes and order as OpenSim Rajagopal's hip CustomJoint
+        # (flexion about z, adduction about x, rotation about y of the femur; tests check the signs)
+        self._frontal_qadr = np.array([int(m.jnt_qposadr[joint_id(c + _RIGHT)]) for c in FRONTAL_HIP_DOFS])
+        self._frontal_dof = np.array([int(m.jnt_dofadr[joint_id(c + _RIGHT)]) for c in FRONTAL_HIP_DOFS])
+        self.frontal_range_rad = {c: tuple(float(v) for v in m.jnt_range[joint_id(c + _RIGHT)])
+                                  for c in FRONTAL_HIP_DOFS}
 
         # Base posture: every joint at 0 rad (qpos0 of MyoLeg is all zeros for hinge/slide joints;
         # the free root keeps its unit quaternion), the ankle at the variant's angle.
@@ -587,22 +619,30 @@ class MuscleModel:
         return out
 
     # ------------------------------------------------------------------ MuJoCo evaluation
-    def _set_posture(self, hip_rad: float, knee_rad: float, ankle_rad: float | None = None) -> None:
+    def _set_posture(self, hip_rad: float, knee_rad: float, ankle_rad: float | None = None,
+                     frontal_rad: np.ndarray | None = None) -> None:
+        """``frontal_rad``: (hip adduction, hip rotation) rad, or None (held at 0)."""
         d = self._data
         d.qpos[:] = self._qpos_base
         d.qpos[self._hip_qadr] = hip_rad
         d.qpos[self._knee_qadr] = knee_rad
         if ankle_rad is not None:
             d.qpos[self._ankle_qadr] = ankle_rad
+        if frontal_rad is not None:
+            d.qpos[self._frontal_qadr] = frontal_rad
         d.qpos[self._kc_yq] = self._kc_y0 + coupling_value(self._kc_coeffs, knee_rad - self._kc_x0)
 
-    def _postures(self, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray | None = None) -> np.ndarray:
-        """qpos (n, nq) of n frames, as :meth:`_set_posture` sets them (vectorised)."""
+    def _postures(self, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray | None = None,
+                  frontal: np.ndarray | None = None) -> np.ndarray:
+        """qpos (n, nq) of n frames, as :meth:`_set_posture` sets them (vectorised); ``frontal``
+        (n, 2) hip adduction and rotation, rad, or None."""
         q = np.repeat(self._qpos_base[None], hip.size, axis=0)
         q[:, self._hip_qadr] = hip
         q[:, self._knee_qadr] = knee
         if ankle is not None:
             q[:, self._ankle_qadr] = ankle
+        if frontal is not None:
+            q[:, self._frontal_qadr] = frontal
         q[:, self._kc_yq] = self._kc_y0 + coupling_value(self._kc_coeffs, (knee - self._kc_x0)[:, None])
         return q
 
@@ -632,14 +672,17 @@ class MuscleModel:
         rows = d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
         return d.efc_pos[: d.nefc][rows].copy()
 
-    def musculotendon_length_m(self, hip_rad, knee_rad, ankle_rad=None) -> np.ndarray:
+    def musculotendon_length_m(self, hip_rad, knee_rad, ankle_rad=None, *, hip_adduction_rad=None,
+                               hip_rotation_rad=None) -> np.ndarray:
         """Musculotendon lengths (n, m) only, on the constraint manifold (for finite differences)."""
         hip, knee, _, _ = self._check_inputs(hip_rad, knee_rad, None, None)
         ankle = self._check_ankle(ankle_rad, None, hip.size)[0]
+        frontal = self._check_frontal(hip_adduction_rad, hip_rotation_rad, None, None, hip.size)[0]
         out = np.empty((hip.size, len(self.muscles)))
         d, ids = self._data, self.actuator_ids
         for k in range(hip.size):
-            self._set_posture(hip[k], knee[k], None if ankle is None else ankle[k])
+            self._set_posture(hip[k], knee[k], None if ankle is None else ankle[k],
+                              None if frontal is None else frontal[k])
             self._transmission()
             out[k] = d.actuator_length[ids]
         return out
@@ -709,34 +752,75 @@ class MuscleModel:
                             f"± {RANGE_MARGIN_RAD:.3g} (angles must be in rad)", field="ankle_rad", row=int(bad[0]))
         return out[0], out[1]
 
+    def _check_frontal(self, adduction_rad, rotation_rad, adduction_speed, rotation_speed, n: int):
+        """((n, 2) hip adduction and rotation angles, (n, 2) speeds) validated, or (None, None) when
+        not given. The frontal-hip variant needs both angles; the other variants hold them at 0 rad."""
+        given = [v is not None for v in (adduction_rad, rotation_rad, adduction_speed, rotation_speed)]
+        if not any(given):
+            if self.spec.has_frontal_hip:
+                raise DataError(f"variant {self.variant} needs the hip adduction and rotation angles (rad) of "
+                                "every frame", field="hip_adduction_rad")
+            return None, None
+        if not self.spec.has_frontal_hip:
+            raise DataError(f"variant {self.variant} holds hip adduction and rotation at 0 rad; it takes no "
+                            "frontal-hip angle", field="hip_adduction_rad")
+        if adduction_rad is None or rotation_rad is None:
+            raise DataError("the frontal-hip variant needs both hip_adduction_rad and hip_rotation_rad",
+                            field="hip_adduction_rad" if adduction_rad is None else "hip_rotation_rad")
+        cols = []
+        for name, value in (("hip_adduction_rad", adduction_rad), ("hip_rotation_rad", rotation_rad),
+                            ("hip_adduction_speed_rad_s", adduction_speed), ("hip_rotation_speed_rad_s", rotation_speed)):
+            if value is None:
+                cols.append(np.zeros(n))
+                continue
+            a = np.atleast_1d(np.asarray(value, dtype=float))
+            if a.ndim != 1 or a.size != n:
+                raise DataError(f"expected {n} frames, got shape {a.shape}", field=name)
+            bad = np.flatnonzero(~np.isfinite(a))
+            if bad.size:
+                raise DataError(f"non-finite value {a[bad[0]]}", field=name, row=int(bad[0]))
+            cols.append(a)
+        for c, a in zip(FRONTAL_HIP_DOFS, cols[:2]):
+            rng = self.frontal_range_rad[c]
+            lo, hi = rng[0] - RANGE_MARGIN_RAD, rng[1] + RANGE_MARGIN_RAD
+            bad = np.flatnonzero((a < lo) | (a > hi))
+            if bad.size:
+                raise DataError(f"angle {a[bad[0]]:.4g} rad outside MyoLeg's range [{rng[0]:.4g}, {rng[1]:.4g}] rad "
+                                f"± {RANGE_MARGIN_RAD:.3g} (angles must be in rad)", field=f"{c}_rad", row=int(bad[0]))
+        return np.stack(cols[:2], axis=1), np.stack(cols[2:], axis=1)
+
     def geometry(self, hip_rad, knee_rad, hip_speed_rad_s=None,
-                 knee_speed_rad_s=None, ankle_rad=None, ankle_speed_rad_s=None) -> MuscleGeometry:
+                 knee_speed_rad_s=None, ankle_rad=None, ankle_speed_rad_s=None, **frontal) -> MuscleGeometry:
         """Muscle geometry and force capacity at n frames (angles rad, speeds rad/s; None = 0).
 
         Per frame: set hip, knee and the knee's coupled coordinates, run MuJoCo's kinematics and
         transmission, read L and ∂L/∂q, form the total knee derivative by the chain rule through
         the coupling polynomials, then evaluate MuJoCo's muscle gain and bias (``mj_fwdActuation``
-        with activation 1 and 0) at that length and velocity.
+        with activation 1 and 0) at that length and velocity. ``frontal``: ``hip_adduction_rad``,
+        ``hip_rotation_rad`` (and their ``…_speed_rad_s``) for the frontal-hip variant.
         """
         return self._geometry(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, paths=False,
-                              ankle_rad=ankle_rad, ankle_speed_rad_s=ankle_speed_rad_s)[0]
+                              ankle_rad=ankle_rad, ankle_speed_rad_s=ankle_speed_rad_s, **frontal)[0]
 
     def geometry_and_paths(self, hip_rad, knee_rad, hip_speed_rad_s=None, knee_speed_rad_s=None,
-                           *, paths: bool = True, ankle_rad=None, ankle_speed_rad_s=None
+                           *, paths: bool = True, ankle_rad=None, ankle_speed_rad_s=None, **frontal
                            ) -> tuple[MuscleGeometry, PathGeometry | None, np.ndarray]:
         """:meth:`geometry`, :meth:`path_geometry` (None unless ``paths``) and the isometric
         active tension per unit activation (n, m), N (``muscle_forces(length, 0)[0]``) of the
         same frames, from one MuJoCo kinematics + tendon pass per frame (the same numbers as the
         separate calls)."""
         return self._geometry(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, paths=paths, isometric=True,
-                              ankle_rad=ankle_rad, ankle_speed_rad_s=ankle_speed_rad_s)
+                              ankle_rad=ankle_rad, ankle_speed_rad_s=ankle_speed_rad_s, **frontal)
 
     def _geometry(self, hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s, *, paths: bool, isometric: bool = False,
-                  ankle_rad=None, ankle_speed_rad_s=None):
+                  ankle_rad=None, ankle_speed_rad_s=None, hip_adduction_rad=None, hip_rotation_rad=None,
+                  hip_adduction_speed_rad_s=None, hip_rotation_speed_rad_s=None):
         hip, knee, hip_speed, knee_speed = self._check_inputs(
             hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s)
         n, nm = hip.size, len(self.muscles)
         ankle, ankle_speed = self._check_ankle(ankle_rad, ankle_speed_rad_s, n)
+        frontal, frontal_speed = self._check_frontal(hip_adduction_rad, hip_rotation_rad, hip_adduction_speed_rad_s,
+                                                     hip_rotation_speed_rad_s, n)
         d, ids = self._data, self.actuator_ids
         length = np.empty((n, nm))
         dldq = np.empty((n, nm, len(self.dofs)))
@@ -744,8 +828,9 @@ class MuscleModel:
         hip_dof, knee_dof, kc_ydof = self._hip_dof, self._knee_dof, self._kc_ydof
         slopes = coupling_slope(self._kc_coeffs[:, None, :], (knee - self._kc_x0)[:, None])  # (n, k)
         rec = _PathRecorder(self, n) if paths else None
-        qpos = self._postures(hip, knee, ankle)
+        qpos = self._postures(hip, knee, ankle, frontal)
         ankle_dof = self._ankle_dof if ankle is not None else None
+        frontal_dof = self._frontal_dof if frontal is not None else None
         for k in range(n):
             d.qpos[:] = qpos[k]
             self._transmission()
@@ -755,11 +840,15 @@ class MuscleModel:
             dldq[k, :, 1] = rows[:, knee_dof] + rows[:, kc_ydof] @ slopes[k]
             if ankle_dof is not None:
                 dldq[k, :, 2] = rows[:, ankle_dof]
+            if frontal_dof is not None:
+                dldq[k, :, 3:5] = rows[:, frontal_dof]
             if rec is not None:
                 rec.record(k, d)
         velocity = dldq[:, :, 0] * hip_speed[:, None] + dldq[:, :, 1] * knee_speed[:, None]
         if ankle is not None:
             velocity = velocity + dldq[:, :, 2] * ankle_speed[:, None]
+        if frontal is not None:
+            velocity = velocity + dldq[:, :, 3] * frontal_speed[:, 0, None] + dldq[:, :, 4] * frontal_speed[:, 1, None]
         forces = self.muscle_forces(length, velocity, isometric=isometric)
         active, passive = forces[0], forces[1]
         geo = MuscleGeometry(
@@ -818,16 +907,19 @@ class MuscleModel:
             pmax=int(max(pmax)), parent=leg_index[m.body_parentid[body_ids]])
         return self._path_struct
 
-    def path_geometry(self, hip_rad, knee_rad, ankle_rad=None) -> PathGeometry:
+    def path_geometry(self, hip_rad, knee_rad, ankle_rad=None, *, hip_adduction_rad=None,
+                      hip_rotation_rad=None) -> PathGeometry:
         """Muscle path points (incl. wrapping) and body poses at n frames (angles rad), one MuJoCo
         kinematics + tendon pass per frame; everything else vectorised (see :class:`PathGeometry`)."""
         mujoco = _mujoco()
         hip, knee, _, _ = self._check_inputs(hip_rad, knee_rad, None, None)
         ankle = self._check_ankle(ankle_rad, None, hip.size)[0]
+        frontal = self._check_frontal(hip_adduction_rad, hip_rotation_rad, None, None, hip.size)[0]
         m, d = self.mj_model, self._data
         rec = _PathRecorder(self, hip.size)
         for k in range(hip.size):
-            self._set_posture(hip[k], knee[k], None if ankle is None else ankle[k])
+            self._set_posture(hip[k], knee[k], None if ankle is None else ankle[k],
+                              None if frontal is None else frontal[k])
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             mujoco.mj_tendon(m, d)
@@ -935,15 +1027,20 @@ class MuscleModel:
     def info(self) -> dict:
         """Summary used by ``solver model info``: muscles, moment arms at hip 0, knee 0, params."""
         ankle = np.zeros(1) if self.spec.has_ankle else None
-        g = self.geometry(np.zeros(1), np.zeros(1), ankle_rad=ankle)
+        frontal = ({f"{c}_rad": np.zeros(1) for c in FRONTAL_HIP_DOFS} if self.spec.has_frontal_hip else {})
+        g = self.geometry(np.zeros(1), np.zeros(1), ankle_rad=ankle, **frontal)
         r = g.moment_arm_m[0]
-        names = ("hip", "knee", "ankle")[:len(self.dofs)]
+        names = ("hip", "knee", "ankle", "hip_adduction", "hip_rotation")[:len(self.dofs)]
         held = {"hip_adduction_r": 0.0, "hip_rotation_r": 0.0, "ankle_angle_r": self.spec.ankle_angle_rad,
                 "subtalar_angle_r": 0.0, "mtp_angle_r": 0.0}
         ranges = {"hip_flexion": list(self.hip_range_rad), "knee_angle": list(self.knee_range_rad)}
         if self.spec.has_ankle:
             del held["ankle_angle_r"]
             ranges["ankle_angle"] = list(self.ankle_range_rad)
+        if self.spec.has_frontal_hip:
+            for c in FRONTAL_HIP_DOFS:
+                del held[c + _RIGHT]
+                ranges[c] = list(self.frontal_range_rad[c])
         return {
             "model": self.variant,
             "description": self.spec.description,

@@ -306,24 +306,44 @@ def trial_geometry(trial: Trial, variant: str = DEFAULT_VARIANT, joint_reactions
 
 
 def trial_for_variant(trial: Trial, variant: str) -> Trial:
-    """The trial as the variant solves it: for the ankle variant, with the ankle estimated
-    (:func:`exopareto.datasets.ankle.with_estimated_ankle`) unless the data has one; else unchanged."""
+    """The trial as the variant solves it: for a variant solving the ankle, with the ankle estimated
+    (:func:`exopareto.datasets.ankle.with_estimated_ankle`) unless the data has one; for a variant
+    solving the frontal hip, with hip adduction/rotation estimated
+    (:func:`exopareto.datasets.hip_frontal.with_estimated_frontal_hip`) unless the data has them;
+    else unchanged."""
     from .model import VARIANTS
 
-    if not VARIANTS[variant].has_ankle or trial.ankle_angle_rad is not None:
-        return trial
-    from exopareto.datasets.ankle import with_estimated_ankle
+    spec = VARIANTS[variant]
+    if spec.has_ankle and trial.ankle_angle_rad is None:
+        from exopareto.datasets.ankle import with_estimated_ankle
 
-    return with_estimated_ankle(trial)
+        trial = with_estimated_ankle(trial)
+    if spec.has_frontal_hip and (trial.hip_adduction_rad is None or trial.hip_rotation_rad is None):
+        from exopareto.datasets.hip_frontal import with_estimated_frontal_hip
+
+        trial = with_estimated_frontal_hip(trial)
+    return trial
 
 
 def _ankle_kwargs(trial: Trial, variant: str) -> dict:
-    """The ankle inputs of the model's geometry (none unless the variant solves the ankle)."""
+    """The model geometry's inputs beyond hip flexion and knee: the ankle and the frontal hip, where
+    the variant solves them (none for the sagittal hip–knee variants)."""
     from .model import VARIANTS
 
-    if not VARIANTS[variant].has_ankle:
-        return {}
-    return {"ankle_rad": trial.ankle_angle_rad, "ankle_speed_rad_s": trial.ankle_angle_speed_rad_s}
+    spec = VARIANTS[variant]
+    out = {}
+    if spec.has_ankle:
+        out.update(ankle_rad=trial.ankle_angle_rad, ankle_speed_rad_s=trial.ankle_angle_speed_rad_s)
+    if spec.has_frontal_hip:
+        out.update(hip_adduction_rad=trial.hip_adduction_rad, hip_rotation_rad=trial.hip_rotation_rad,
+                   hip_adduction_speed_rad_s=trial.hip_adduction_speed_rad_s,
+                   hip_rotation_speed_rad_s=trial.hip_rotation_speed_rad_s)
+    return out
+
+
+def _path_kwargs(trial: Trial, variant: str) -> dict:
+    """:func:`_ankle_kwargs` without the speeds (``MuscleModel.path_geometry``'s inputs)."""
+    return {k: v for k, v in _ankle_kwargs(trial, variant).items() if not k.endswith("_speed_rad_s")}
 
 
 def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOptions = SolverOptions(),
@@ -349,7 +369,7 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
         model = get_model(options.variant)
         geometry = dataclasses.replace(geometry, reaction=reactions.reaction_geometry(
             trial, model.path_geometry(trial.hip_flexion_rad, trial.knee_angle_rad,
-                                       _ankle_kwargs(trial, options.variant).get("ankle_rad"))))
+                                       **_path_kwargs(trial, options.variant))))
     if len(configs) > CONFIG_CHUNK:
         parts = [simulate_trial(trial, list(configs[i:i + CONFIG_CHUNK]), options, geometry=geometry)
                  for i in range(0, len(configs), CONFIG_CHUNK)]
@@ -358,11 +378,11 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
     geo = geometry.geo
     c = len(configs)
     m = len(params.names)
-    moments = [trial.hip_moment_nm, trial.knee_moment_nm]
     nj = geo.moment_arm_m.shape[2]
-    if nj == 3:                     # the ankle variant: its moment is balanced too (no device acts on it)
-        moments.append(trial.ankle_moment_nm)
-    M = np.stack(moments, axis=1)                                                # (n, j)
+    # every solved coordinate's moment is balanced (ankle, frontal hip: no device acts on them)
+    M = np.stack([trial.coordinate(dof)[2] for dof in get_model(options.variant).dofs], axis=1)   # (n, j)
+    if M.shape[1] != nj:
+        raise ValueError(f"variant {options.variant}: {M.shape[1]} coordinates but moment arms about {nj}")
     qdot = np.stack([trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s], axis=1)
     maps, bounds, dev_maps = _control_bounds(configs, options.actuator_optimal_force_nm, options.ideal_cost)
     # the devices' generalized forces on the solved coordinates: hip and knee only (ankle column 0)
@@ -639,10 +659,8 @@ def cycle_energy_j_per_kg(res: TrialResults, geometry: TrialGeometry, options: S
     geo = geometry.geo
     model = get_model(options.variant)
     v = geo.norm_fiber_velocity * np.asarray(model.optimal_fiber_length_m, float)[None]     # (n, m) m/s
-    speeds = [trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s]
-    if res.joint_moment_nm.shape[1] == 3:          # the ankle variant (res.trial is the trial it solved)
-        speeds.append(trial.ankle_angle_speed_rad_s)
-    qdot = np.stack(speeds, axis=1)                                                           # (n, j)
+    # every solved coordinate's speed (res.trial is the trial the variant solved)
+    qdot = np.stack([trial.coordinate(dof)[1] for dof in model.dofs], axis=1)                 # (n, j)
     damp = trial_damping_force_n(geo, options)
     damp = np.zeros_like(v) if damp is None else damp
     device = scale * (res.power_w.sum(axis=2)).sum(axis=1)

@@ -130,17 +130,16 @@ def test_keeping_only_the_variants_muscles_changes_no_geometry(data_dir, tmp_pat
     assert np.array_equal(full.body_mass, lean.body_mass) and (full.nq, full.neq) == (lean.nq, lean.neq)
     (t,) = bonab2021.load_trials(data_dir, n_frames=100, keys=[("12", 1, "loaded")])
     args = (t.hip_flexion_rad, t.knee_angle_rad, t.hip_flexion_speed_rad_s, t.knee_angle_speed_rad_s)
-    from exopareto.datasets.ankle import with_estimated_ankle
+    from exopareto.solver.simulate import _ankle_kwargs, trial_for_variant
 
-    ta = with_estimated_ankle(t)
     real_load = model_mod.load_myolegs
     try:
         out = {}
         for name, mj in (("full", full), ("lean", lean)):
             model_mod.load_myolegs = lambda use_cache=None, _m=mj: (_m, "cache")
             for variant in model_mod.VARIANTS:
-                kw = ({"ankle_rad": ta.ankle_angle_rad, "ankle_speed_rad_s": ta.ankle_angle_speed_rad_s}
-                      if model_mod.VARIANTS[variant].has_ankle else {})
+                # the variant's own inputs (ankle, frontal hip: estimated where the data has none)
+                kw = _ankle_kwargs(trial_for_variant(t, variant), variant)
                 out[name, variant] = model_mod.MuscleModel(variant).geometry_and_paths(*args, **kw)
     finally:
         model_mod.load_myolegs = real_load
