@@ -301,6 +301,15 @@ def _variant_sims(opts) -> pl.DataFrame:
     return pl.DataFrame(rows, infer_schema_length=None)
 
 
+#: The v_simulations columns :func:`_power_metrics` reads from a store.
+POWER_COLUMNS = ("subject_id", "trial", "condition", "device", "label", "hip_limit_nm", "knee_limit_nm", "status",
+                 "body_mass_kg", "toe_off_pct", "metabolic_w_per_kg", "metabolic_reduction_pct",
+                 "unassisted_metabolic_w_per_kg", "hip_abs_power_w_per_kg", "knee_abs_power_w_per_kg",
+                 "hip_pos_power_w_per_kg", "knee_pos_power_w_per_kg", "hip_neg_power_w_per_kg",
+                 "knee_neg_power_w_per_kg", "hip_max_pos_power_w_per_kg", "knee_max_pos_power_w_per_kg",
+                 "hip_peak_torque_nm", "knee_peak_torque_nm", "reserve_rms_nm")
+
+
 def _power_metrics(sims: pl.DataFrame, grid) -> dict:
     """Per condition: the device-power quantities a designer sizes hardware by (ideal devices:
     p⁺, p⁻, mean abs P per actuator, net), the ideal reduction, mono − bi at equal limits, and the
@@ -344,13 +353,7 @@ def _device_power_section(db: Path, con) -> tuple[str, dict]:
     from exopareto.solver.simulate import SolverOptions
     from exopareto.store import read_simulations
 
-    cols = ("subject_id", "trial", "condition", "device", "label", "hip_limit_nm", "knee_limit_nm", "status",
-            "body_mass_kg", "toe_off_pct", "metabolic_w_per_kg", "metabolic_reduction_pct",
-            "unassisted_metabolic_w_per_kg", "hip_abs_power_w_per_kg", "knee_abs_power_w_per_kg",
-            "hip_pos_power_w_per_kg", "knee_pos_power_w_per_kg", "hip_neg_power_w_per_kg",
-            "knee_neg_power_w_per_kg", "hip_max_pos_power_w_per_kg", "knee_max_pos_power_w_per_kg",
-            "hip_peak_torque_nm", "knee_peak_torque_nm", "reserve_rms_nm")
-    ref = _power_metrics(read_simulations(db, "reference", cols), load_grid(db, "reference"))
+    ref = _power_metrics(read_simulations(db, "reference", POWER_COLUMNS), load_grid(db, "reference"))
     variants = []
     for name, kw in DAMPING_VARIANTS:
         _progress(f"device power: full grid with {kw}")
@@ -803,6 +806,196 @@ def _ankle_section(db: Path, compare_db: Path | None = None) -> str:
     return "\n".join(L)
 
 
+#: The muscle sets compared in "The frontal hip in the solve": sagittal hip–knee, + ankle, + frontal hip.
+FRONTAL_VARIANTS = ("sagittal_hk", "sagittal_hka", "hka_frontal")
+#: Issue 19's targets: ideal whole-body reduction within this fraction of the study's; load cost ≥ this (W/kg).
+REDUCTION_TOLERANCE = 0.15
+LOAD_COST_TARGET_W_PER_KG = 1.0
+
+
+def _store_variant(db: Path) -> tuple[str | None, dict]:
+    """(model variant, solver options) of a store's exopareto source, from its provenance."""
+    con = duckdb.connect(str(db), read_only=True)
+    try:
+        prov = dict(con.execute("SELECT key, value FROM provenance WHERE source='exopareto'").fetchall())
+    finally:
+        con.close()
+    return prov.get("model_variant"), json.loads(prov.get("solver_options") or "{}")
+
+
+def _subject11_frontal_rows() -> dict | None:
+    """Ideal mono device hip/knee abs power (W/kg) on the study's subject 11 trial (scripts/rajagopal_cmc.py's
+    cached variants, post-RRA model and kinematics), sagittal hip–knee vs + frontal hip, for OpenSim's damped
+    Millard muscles and for MyoLeg (σ 0.6 MPa, damped); None without that cache (it is never made here:
+    OpenSim cannot share this process with casadi)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import rajagopal_cmc as rc
+
+        stored = rc.cache_dir(rc.default_data_dir()) / "variants.json"
+        if not stored.is_file():
+            return None
+        var = json.loads(stored.read_text())
+    except (OSError, ValueError, ImportError):
+        return None
+    finally:
+        sys.path.remove(str(ROOT / "scripts"))
+    keys = {"OpenSim sagittal": "damped / sagittal hip–knee", "OpenSim frontal": "damped / + frontal hip",
+            "MyoLeg sagittal": rc._myoleg_key("damped", "sagittal hip–knee", "sagittal_hk", "σ 0.6 MPa"),
+            "MyoLeg frontal": rc._myoleg_key("damped", "+ frontal hip", "hka_frontal", "σ 0.6 MPa")}
+    out = {}
+    for name, key in keys.items():
+        row = (var.get(key) or {}).get("mono_ideal")
+        if not isinstance(row, dict) or row.get("hip_abs_power_w_per_kg") is None:
+            return None
+        out[name] = {j: row[f"{j}_abs_power_w_per_kg"] for j in ("hip", "knee")}
+    return out
+
+
+def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
+    """Markdown: the default grid solved with each muscle set of :data:`FRONTAL_VARIANTS` (the store's
+    own, the others from ``compare_dbs`` or built here), against the reference: device power, whole-body
+    percentages, the cost of the load; and the frontal-hip estimate's leave-one-leg-out check."""
+    import tempfile
+
+    from exopareto.calculator.grid import load_grid
+    from exopareto.datasets import hip_frontal
+    from exopareto.store import read_simulations
+
+    own_variant, own_opts = _store_variant(db)
+    given = {}
+    for c in compare_dbs or []:
+        v, o = _store_variant(c)
+        if {k: x for k, x in o.items() if k != "variant"} != {k: x for k, x in own_opts.items() if k != "variant"}:
+            raise SystemExit(f"error: --frontal-compare-db {c} was solved with other options than {db}")
+        given[v] = c
+    with tempfile.TemporaryDirectory() as tmp:
+        stores = {}
+        for v in FRONTAL_VARIANTS:
+            if v == own_variant:
+                stores[v] = db
+            elif v in given:
+                stores[v] = given[v]
+            else:
+                _progress(f"frontal-hip section: the default grid with {v}")
+                stores[v] = _other_variant_store(v, Path(tmp))
+        power = {v: _power_metrics(read_simulations(s, "exopareto", POWER_COLUMNS), load_grid(s, "exopareto"))
+                 for v, s in stores.items()}
+        wb = {v: _ankle_metrics(s) for v, s in stores.items()}
+    ref = _power_metrics(read_simulations(db, "reference", POWER_COLUMNS), load_grid(db, "reference"))
+    f = lambda v, d=2: "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{d}f}"  # noqa: E731
+    L = ["## The frontal hip in the solve (issues 18 and 19)\n",
+         "The default grid (42 trials × 53 configurations, every other option the store's) solved with three muscle "
+         "sets: `sagittal_hk` (29 hip/knee muscles, hip flexion + knee), `sagittal_hka` (40 muscles, + ankle) and "
+         "`hka_frontal` (the same 40 muscles, + hip adduction and rotation balanced: the abductors must carry the "
+         "stance abduction moment; docs/model.md). Ankle and frontal hip are estimated (docs/reactions.md "
+         "\"Ankle estimate\", docs/model.md \"Frontal-hip estimate\"). Reference = the study's CMC grid. Means over "
+         "trials; MAF from `solver reproduce --preset study`; powers W/kg of body mass, both legs; whole-body % as in "
+         "\"The ankle in the solve\" (`hka_frontal` lacks no leg coordinate: its whole-body rate is its modelled rate "
+         "+ basal).\n"]
+    quantities = [
+        ("p", "mono abs", "ideal mono mean abs P, W/kg"), ("p", "bi abs", "ideal bi mean abs P, W/kg"),
+        ("p", "mono hip abs", "ideal mono hip mean abs P, W/kg"), ("p", "mono knee abs", "ideal mono knee mean abs P, W/kg"),
+        ("p", "bi hip abs", "ideal bi hip mean abs P, W/kg"), ("p", "bi knee abs", "ideal bi knee mean abs P, W/kg"),
+        ("p", "mono pos", "ideal mono p⁺ (hip + knee), W/kg"), ("p", "mono neg", "ideal mono p⁻ (hip + knee), W/kg"),
+        ("p", "MAF bi:Ec", "MAF bi:Ec, W/kg (study preset)"), ("p", "MAF mono:Cb", "MAF mono:Cb, W/kg (study preset)"),
+        ("w", "u", "unassisted, modelled muscles + basal, W/kg"), ("w", "uw", "unassisted, whole-body, W/kg"),
+        ("w", "ideal_ours", "ideal mono reduction, whole-body %"), ("w", "saving_ours", "ideal mono saving, W/kg"),
+        ("w", "mono_minus_bi_ours", "mono − bi reduction at equal limits, points")]
+    ref_wb = wb[FRONTAL_VARIANTS[0]]
+    ref_key = {"u": "ref", "uw": "ref", "ideal_ours": "ideal_ref", "saving_ours": "saving_ref",
+               "mono_minus_bi_ours": "mono_minus_bi_ref"}
+    rows = []
+    for kind, key, label in quantities:
+        for cond in ("noload", "loaded"):
+            r = ref[cond].get(key) if kind == "p" else ref_wb[cond].get(ref_key[key])
+            row = {"quantity": label, "condition": cond, "reference (CMC)": f(r)}
+            for v in FRONTAL_VARIANTS:
+                row[f"`{v}`"] = f(power[v][cond].get(key) if kind == "p" else wb[v][cond].get(key))
+            rows.append(row)
+    L.append(_table(rows, list(rows[0].keys())))
+    L.append("")
+    rows = []
+    for label, key, d in (("cost of the load (loaded − noload unassisted), modelled, W/kg", "load_cost", 2),
+                          ("cost of the load, whole-body, W/kg", "load_cost_wb", 2),
+                          ("ideal assisted loaded vs unassisted noload, whole-body %", "assisted_loaded_vs_noload", 1)):
+        row = {"figure": label, "reference (CMC)": f(ref_wb[f"{key}_ref"], d)}
+        for v in FRONTAL_VARIANTS:
+            row[f"`{v}`"] = f(wb[v][f"{key}_ours"], d)
+        rows.append(row)
+    L.append(_table(rows, list(rows[0].keys())))
+    L.append("")
+    checks = []
+    for v in FRONTAL_VARIANTS:
+        p, w_ = power[v], wb[v]
+        ratios = {f"{c} {dev}": p[c][f"{dev} abs"] / ref[c][f"{dev} abs"] for c in ("noload", "loaded")
+                  for dev in ("mono", "bi")}
+        red = {c: w_[c]["ideal_ours"] / w_[c]["ideal_ref"] for c in ("noload", "loaded")}
+        checks.append({
+            "variant": f"`{v}`",
+            "mean abs P ours / ref (noload mono, bi; loaded mono, bi)": ", ".join(f"{x:.2f}" for x in ratios.values()),
+            f"power within ±{POWER_TOLERANCE:.0%}": "yes" if all(abs(x - 1) <= POWER_TOLERANCE for x in ratios.values()) else "no",
+            "MAF bi:Ec > 0": "yes" if all((p[c].get("MAF bi:Ec") or -1) > 0 for c in ("noload", "loaded")) else "no",
+            "ideal reduction ours / study (noload, loaded)": f"{red['noload']:.2f}, {red['loaded']:.2f}",
+            f"within ±{REDUCTION_TOLERANCE:.0%}": "yes" if all(abs(x - 1) <= REDUCTION_TOLERANCE for x in red.values()) else "no",
+            "smaller loaded than noload": "yes" if w_["loaded"]["ideal_ours"] < w_["noload"]["ideal_ours"] else "no",
+            f"load cost ≥ {LOAD_COST_TARGET_W_PER_KG:g} W/kg (whole-body)": "yes" if w_["load_cost_wb_ours"] >= LOAD_COST_TARGET_W_PER_KG else "no"})
+    L.append("Against the issues' targets (issue 18: ideal mean absolute power within ±15 % of the study's and bi:Ec "
+             "paying for itself; issue 19: ideal whole-body reduction within ±15 % of the study's, smaller loaded, "
+             "cost of the load ≥ 1 W/kg):\n")
+    L.append(_table(checks, list(checks[0].keys())))
+    L.append("")
+    tpl = hip_frontal.default_template()
+    rows = []
+    for side, other in (("r", "l"), ("l", "r")):
+        o = hip_frontal.template_self_check(tpl, side=side, leave_out=True)
+        a, r_ = o["hip_adduction"], o["hip_rotation"]
+        rows.append({"leg estimated": f"{side}, from {other}",
+                     "adduction angle RMS ° (r)": f"{a['angle_rms_deg']:.2f} ({a['angle_r']:.2f})",
+                     "abduction moment RMS N·m/kg (r)": f"{a['moment_rms_nm_per_kg']:.3f} ({a['moment_r']:.3f})",
+                     "rotation angle RMS ° (r)": f"{r_['angle_rms_deg']:.1f} ({r_['angle_r']:.2f})",
+                     "rotation moment RMS N·m/kg (r)": f"{r_['moment_rms_nm_per_kg']:.3f} ({r_['moment_r']:.3f})",
+                     "peak abduction measured / estimated N·m/kg": f"{o['measured_peak_abduction_nm_per_kg']:.3f} / "
+                                                                   f"{o['estimated_peak_abduction_nm_per_kg']:.3f}"})
+    L.append("**Frontal-hip estimate, leave-one-leg-out** (template from one leg of the Rajagopal walk — the study's "
+             "subject 11, noload trial 1 — vs the other leg's measured values at its own events and mass):\n")
+    L.append(_table(rows, list(rows[0].keys())))
+    L.append("")
+    hk, fr = power["sagittal_hk"], power["hka_frontal"]
+    wk, wf = wb["sagittal_hk"], wb["hka_frontal"]
+    change = max(abs(fr[c][f"{d} abs"] / hk[c][f"{d} abs"] - 1) for c in ("noload", "loaded") for d in ("mono", "bi"))
+    s11 = _subject11_frontal_rows()
+    if s11 is None:
+        s11_txt = ("(the subject-11 comparison with the Rajagopal .osim model needs scripts/rajagopal_cmc.py's cache, "
+                   "not present here)")
+    else:
+        os_, my = (s11["OpenSim sagittal"], s11["OpenSim frontal"]), (s11["MyoLeg sagittal"], s11["MyoLeg frontal"])
+        s11_txt = (
+            "On the study's subject 11 trial (section \"The study's own trial on the study's model\", ideal mono, damped "
+            f"muscles) the same step raises the hip device's mean abs P {f(os_[0]['hip'])} → {f(os_[1]['hip'])} W/kg on "
+            f"the Rajagopal .osim model but {f(my[0]['hip'])} → {f(my[1]['hip'])} on MyoLeg (knee {f(os_[0]['knee'])} → "
+            f"{f(os_[1]['knee'])} vs {f(my[0]['knee'])} → {f(my[1]['knee'])}). MyoLeg's adduction/rotation moment arms "
+            "equal OpenSim's on the generic Rajagopal model it was converted from within 4 mm (tests/solver/"
+            "test_frontal_hip.py); the candidates left are the .osim model's subject scaling and post-RRA strengths and "
+            "the muscles' force model (F0, force–length–velocity and passive curves, MuJoCo's vs Millard's), not "
+            "separated here.")
+    L.append(
+        f"**Summary.** Balancing the frontal hip changes the ideal devices' mean abs P by at most {100 * change:.0f} % "
+        f"on MyoLeg: mono {f(hk['noload']['mono abs'])} → {f(fr['noload']['mono abs'])} W/kg noload and "
+        f"{f(hk['loaded']['mono abs'])} → {f(fr['loaded']['mono abs'])} loaded (study {f(ref['noload']['mono abs'])} / "
+        f"{f(ref['loaded']['mono abs'])}), bi {f(hk['noload']['bi abs'])} → {f(fr['noload']['bi abs'])} and "
+        f"{f(hk['loaded']['bi abs'])} → {f(fr['loaded']['bi abs'])} (study {f(ref['noload']['bi abs'])} / "
+        f"{f(ref['loaded']['bi abs'])}). {s11_txt} What the frontal hip changes on the grid is the denominator and "
+        f"the loaded saving: the whole-body ideal reduction is {f(wf['noload']['ideal_ours'], 1)} % noload and "
+        f"{f(wf['loaded']['ideal_ours'], 1)} % loaded (`sagittal_hk` {f(wk['noload']['ideal_ours'], 1)} / "
+        f"{f(wk['loaded']['ideal_ours'], 1)} %; study {f(wf['noload']['ideal_ref'], 1)} / {f(wf['loaded']['ideal_ref'], 1)} %), "
+        f"{'smaller' if wf['loaded']['ideal_ours'] < wf['noload']['ideal_ours'] else 'not smaller'} loaded than noload, "
+        f"the loaded W/kg saving {f(wk['loaded']['saving_ours'])} → {f(wf['loaded']['saving_ours'])} (study "
+        f"{f(wf['loaded']['saving_ref'])}); the cost of the load is {f(wf['load_cost_wb_ours'])} W/kg whole-body "
+        f"(`sagittal_hk` {f(wk['load_cost_wb_ours'])}, study {f(wf['load_cost_wb_ref'])}).\n")
+    return "\n".join(L)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--db", type=Path, default=Path("exopareto.duckdb"),
@@ -819,6 +1012,12 @@ def main() -> int:
                     help="skip the issue-19 section (it re-solves the default grid with the other muscle set, ≈ 1 min)")
     ap.add_argument("--ankle-compare-db", type=Path, default=None,
                     help="a store with the other muscle set's default grid and the reference (else it is built)")
+    ap.add_argument("--no-frontal", action="store_true",
+                    help="skip the frontal-hip section (it re-solves the default grid with up to two other muscle "
+                         "sets, ≈ 1 min each)")
+    ap.add_argument("--frontal-compare-db", type=Path, action="append", default=None,
+                    help="a store with another muscle set's default grid (sagittal_hk, sagittal_hka or hka_frontal; "
+                         "same options) and the reference, for the frontal-hip section (repeatable; else they are built)")
     args = ap.parse_args()
     _progress(f"reading {args.db}")
     con = duckdb.connect(str(args.db), read_only=True)
@@ -1031,6 +1230,10 @@ def main() -> int:
     if not args.no_ankle:
         _progress("the ankle in the solve (issue 19)")
         w(_ankle_section(args.db, args.ankle_compare_db))
+
+    if not args.no_frontal:
+        _progress("the frontal hip in the solve (issues 18, 19)")
+        w(_frontal_section(args.db, args.frontal_compare_db))
 
     if not args.no_sensitivity:
         w("## Sensitivity of our results to modelling choices (all 42 trials, full grid per variant)\n")
