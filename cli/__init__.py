@@ -102,36 +102,172 @@ class Terminated(KeyboardInterrupt):
     """Raised in the main thread by SIGTERM, so it unwinds exactly like Ctrl-C (SIGINT)."""
 
 
-#: The process that installed the SIGTERM handler (a forked pool worker inherits the handler until
-#: its initializer resets it; a SIGTERM in that window must not raise in the child).
+#: The process that installed the signal handlers (a forked pool worker inherits them until its
+#: initializer resets them; a signal in that window must not raise in the child).
 _HANDLER_PID: int | None = None
 
+#: The first SIGTERM/SIGINT received by this command (its number; 0: none). Recorded before the
+#: handler raises: a library may turn the exception into one of its own (DuckDB:
+#: ``InterruptException: Query interrupted`` when the signal lands inside a query; a C extension
+#: being imported: ``ImportError: initialization failed``) or swallow it.
+_SIGNALLED = 0
 
-def _on_sigterm(signum, frame):  # noqa: ARG001
+#: Whether :func:`main` runs as the `solver` program (not called from Python code or a test): only
+#: then may a signal end the process itself (:func:`_watchdog`, :func:`_exit_now`).
+_PROGRAM = False
+
+#: How long the unwinding after a signal may take before the program leaves anyway, s (the
+#: campaign's "promptly" is 2 s; a pool's workers are terminated within milliseconds).
+GRACE_S = 1.5
+
+#: Delay before a signal that landed inside an import is handled again, s.
+IMPORT_RETRY_S = 0.02
+
+
+def _in_import(frame) -> bool:
+    """Whether ``frame`` runs inside an import (importlib's frames are on the stack)."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _on_signal(signum, frame):
+    """SIGTERM/SIGINT: record the signal, start :func:`_watchdog`, raise :class:`Terminated` /
+    ``KeyboardInterrupt`` in the main thread so the command unwinds (temporary files removed,
+    workers terminated, the lock released)."""
     import os
+    import signal
 
     global _SIGNALLED
     if _HANDLER_PID is not None and os.getpid() != _HANDLER_PID:
         os._exit(128 + signum)   # a worker still starting up: die quietly, as with the default action
-    _SIGNALLED = True
-    raise Terminated()
+    if _SIGNALLED:   # a second signal while the first one unwinds (or a library swallowed it): leave now
+        if _PROGRAM:
+            _leave(_SIGNALLED, "(again)")
+        return
+    if _in_import(frame):
+        # An exception raised inside an import can take the interpreter down: a C extension's
+        # initialisation (pybind11: mujoco, DuckDB) turns it into std::terminate (exit -6) or into
+        # "ImportError: initialization failed". Handle the signal again once the import is done.
+        import threading
+
+        pid = os.getpid()
+        t = threading.Timer(IMPORT_RETRY_S, lambda: os.kill(pid, signum))
+        t.daemon = True
+        t.start()
+        return
+    _SIGNALLED = signum
+    if _PROGRAM:
+        _start_watchdog(signum)
+    if signum == signal.SIGTERM:
+        raise Terminated()
+    raise KeyboardInterrupt()
 
 
-#: Set by the SIGTERM handler: a library may turn the Terminated it raised into an exception of its
-#: own (DuckDB: ``RuntimeError: Query interrupted`` when the signal lands inside a query).
-_SIGNALLED = False
+def _start_watchdog(signum: int) -> None:
+    import threading
+
+    threading.Thread(target=_watchdog, args=(signum,), name="exopareto-signal-watchdog", daemon=True).start()
+
+
+def _watchdog(signum: int) -> None:
+    """After :data:`GRACE_S` the program still runs: the unwinding is blocked or the exception
+    was swallowed by a library. Remove the temporary store files this process was writing
+    (``exopareto.store.write.PENDING``; the previous store is untouched) and leave with 128 + signal."""
+    time.sleep(GRACE_S)
+    _leave(signum, "")
+
+
+def _leave(signum: int, how: str) -> None:
+    import contextlib
+    import os
+
+    w = sys.modules.get("exopareto.store.write")
+    lock = getattr(w, "COMMIT_LOCK", None)
+    if lock is not None:
+        lock.acquire(timeout=1.0)   # not between the rename and its record (never released: we leave)
+    for f in list(getattr(w, "PENDING", ())):
+        with contextlib.suppress(OSError):
+            os.unlink(f)
+    name = "terminated (SIGTERM)" if signum != 2 else "interrupted"
+    with contextlib.suppress(OSError):
+        os.write(2, (_stopped_line(f"{name}{' ' + how if how else ''}") + "\n").encode())
+    _exit_now(128 + signum)
+
+
+def _committed() -> list:
+    """The stores this command already renamed into place (``exopareto.store.write.COMMITTED``
+    since :func:`main` started; the store package is not imported for this)."""
+    w = sys.modules.get("exopareto.store.write")
+    return list(getattr(w, "COMMITTED", []))[_COMMITTED_BEFORE:]
+
+
+#: len(COMMITTED) when :func:`main` started (a test may call main() many times in one process)
+_COMMITTED_BEFORE = 0
+
+
+def _stopped_line(what: str) -> str:
+    """``terminated (SIGTERM)``/``interrupted`` and what is on disk: nothing written, or the new
+    store(s) already in place (a signal after the atomic rename: the new version is complete)."""
+    done = _committed()
+    if not done:
+        return f"{what}; nothing was written"
+    return f"{what} after the new version of {', '.join(str(p) for p in done)} was already written (complete)"
 
 
 def _terminated(program: bool) -> int:
-    print("terminated (SIGTERM); nothing was written", file=sys.stderr)
+    print(_stopped_line("terminated (SIGTERM)"), file=sys.stderr)
     if program:
         _exit_now(143)
     return 143
 
 
+def _interrupted(program: bool) -> int:
+    print(_stopped_line("interrupted"), file=sys.stderr)
+    if program:
+        _exit_now(130)
+    return 130
+
+
+def _stopped(program: bool) -> int:
+    """The end of a command stopped by the recorded signal (:data:`_SIGNALLED`)."""
+    return _interrupted(program) if _SIGNALLED == 2 else _terminated(program)
+
+
+def _finish_program(rc: int) -> None:
+    """End the `solver` program with ``rc`` once its command returned: no signal handler raises
+    any more (a SIGTERM or Ctrl-C from here on only changes the exit code to 143/130, with its
+    line), and the process leaves with ``os._exit`` — Python's own finalisation resets the signal
+    handlers to the default action (a SIGTERM then kills with −15) and joins threads (a DuckDB or
+    pool thread could abort it: −6, or block it). Everything the command did is complete. A
+    signal a library swallowed (:data:`_SIGNALLED` set, the command went on) still ends it 128 + signal."""
+    import signal
+
+    global _SIGNALLED
+    late: list[int] = []
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        try:
+            signal.signal(sig, lambda signum, frame: late.append(signum))
+        except (ValueError, OSError):   # pragma: no cover - not the main thread
+            pass
+    try:
+        logging = sys.modules.get("logging")
+        if logging is not None:
+            logging.shutdown()
+    except Exception:  # noqa: BLE001 - a library's log handler cannot change the outcome
+        pass
+    if late and not _SIGNALLED:
+        _SIGNALLED = late[0]
+    if _SIGNALLED:
+        _stopped(True)
+    _exit_now(rc)
+
+
 def install_signal_handlers() -> None:
     """SIGTERM behaves like SIGINT: the running command unwinds (temporary files removed, worker
-    processes terminated, the previous store untouched) and exits 143."""
+    processes terminated, the previous store untouched) and exits 143 (SIGINT: 130)."""
     import signal
     import threading
 
@@ -140,7 +276,8 @@ def install_signal_handlers() -> None:
         import os
 
         _HANDLER_PID = os.getpid()
-        signal.signal(signal.SIGTERM, _on_sigterm)
+        signal.signal(signal.SIGTERM, _on_signal)
+        signal.signal(signal.SIGINT, _on_signal)
 
 
 def _one_line(exc: BaseException) -> str | None:
@@ -184,9 +321,23 @@ def main(argv: list[str] | None = None) -> int:
     program = argv is None   # run as the `solver` program (not called from Python code or a test)
     if argv is None:
         argv = sys.argv[1:]
-    global _SIGNALLED
-    _SIGNALLED = False
+    global _SIGNALLED, _COMMITTED_BEFORE, _PROGRAM
+    _SIGNALLED = 0
+    _PROGRAM = program
     install_signal_handlers()   # first: a SIGTERM during start-up (imports, parsing) is no traceback
+    _COMMITTED_BEFORE = len(getattr(sys.modules.get("exopareto.store.write"), "COMMITTED", []))
+    rc = _run(argv, program)
+    if program:
+        try:   # a signal between the command's return and _finish_program's own handlers
+            _finish_program(rc)
+        except Terminated:
+            _terminated(True)
+        except KeyboardInterrupt:
+            _interrupted(True)
+    return rc
+
+
+def _run(argv: list[str], program: bool) -> int:
     try:
         parser = build_parser(argv)
         args = parser.parse_args(argv)
@@ -202,10 +353,13 @@ def main(argv: list[str] | None = None) -> int:
     except Terminated:
         return _terminated(program)
     except KeyboardInterrupt:
-        print("interrupted; nothing was written", file=sys.stderr)
-        if program:
-            _exit_now(130)
-        return 130
+        return _interrupted(program)
+    except SystemExit as exc:   # argparse: --help (0) or a usage error (2, its own message printed)
+        if _SIGNALLED:
+            return _stopped(program)
+        if not program:
+            raise
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     except BrokenPipeError:   # output piped into e.g. `head`, which closed early: not an error
         import os
 
@@ -215,8 +369,8 @@ def main(argv: list[str] | None = None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except Exception as exc:  # noqa: BLE001 - turn known errors into one clear line
-        if _SIGNALLED:   # the SIGTERM surfaced as a library's own exception: still a termination
-            return _terminated(program)
+        if _SIGNALLED:   # the signal surfaced as a library's own exception: still a termination
+            return _stopped(program)
         line = None if "--traceback" in argv else _one_line(exc)
         if line is None:
             raise

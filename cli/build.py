@@ -94,7 +94,7 @@ def register(sub) -> None:
     p.add_argument("--measured-metabolics", dest="measured_metabolics", type=Path, metavar="CSV",
                    help="measured unassisted gross metabolic rates per trial (indirect calorimetry): CSV with "
                         "subject_id,trial,condition,metabolic_w_per_kg (W per kg body mass); they become the "
-                        "whole-body denominator of those trials' % reductions (default: the model's estimate)")
+                        "whole-body denominator of those trials' %% reductions (default: the model's estimate)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_force_option(p)
     g = p.add_argument_group("your own OpenSim model and trial (instead of the study data)")

@@ -40,6 +40,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -172,8 +173,9 @@ def kill_scenarios(data_dir: Path, work: Path) -> list[dict]:
 HOSTILE_CLASSES = ("sql", "paths", "tamper", "signals", "dask", "numbers", "osim", "app")
 
 
-def hostile(data_dir: Path, work: Path, classes, sigterms: int, seed: int) -> dict:
-    """The issue-23 classes (scripts/hostile_campaign.py); {class: summary}."""
+def hostile(data_dir: Path, work: Path, classes, sigterms: int, seed: int, outcomes: Path | None = None) -> dict:
+    """The issue-23 classes (scripts/hostile_campaign.py); {class: summary}. ``outcomes``: a file
+    that gets every outcome (one JSON object a line: class, kind, target, input, detail)."""
     sys.path.insert(0, str(REPO / "scripts"))
     import hostile_campaign as hc
 
@@ -205,7 +207,13 @@ def hostile(data_dir: Path, work: Path, classes, sigterms: int, seed: int) -> di
         out[cls] = {"inputs": len(st.outcomes) - c["sql"] - c["lost"], "refused": c["refused"], "accepted": c["accepted"],
                     "silent_acceptances": c["silent"], "tracebacks": c["traceback"], "hangs": c["hang"],
                     "stores_lost": c["lost"], "sql_executed": c["sql"], "elapsed_s": round(time.perf_counter() - t0, 1),
+                    "by_target": {t: dict(Counter(o.kind for o in st.outcomes if o.target == t))
+                                  for t in dict.fromkeys(o.target for o in st.outcomes)},
                     "findings": [o.__dict__ for o in st.outcomes if o.kind in ("silent", "traceback", "hang", "lost", "sql")][:12]}
+        if outcomes is not None:
+            with outcomes.open("a") as f:
+                for o in st.outcomes:
+                    f.write(json.dumps({"class": cls, **o.__dict__}) + "\n")
     return out
 
 
@@ -217,7 +225,9 @@ def main_hostile(args) -> int:
         return 2
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="exopareto-hostile-") as tmp:
-        res = hostile(args.data, Path(tmp), classes, args.sigterms, args.seed)
+        if args.outcomes is not None:
+            args.outcomes.write_text("")
+        res = hostile(args.data, Path(tmp), classes, args.sigterms, args.seed, args.outcomes)
     keys = ("inputs", "refused", "accepted", "silent_acceptances", "tracebacks", "hangs", "stores_lost", "sql_executed")
     total = {k: sum(r[k] for r in res.values()) for k in keys}
     if args.json:
@@ -246,7 +256,9 @@ def main() -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--hostile", action="store_true", help="run only the issue-23 classes (part 4)")
     ap.add_argument("--classes", help=f"comma list of hostile classes (default all: {','.join(HOSTILE_CLASSES)})")
-    ap.add_argument("--sigterms", type=int, default=12, help="SIGTERMs sent to builds (class signals)")
+    ap.add_argument("--sigterms", type=int, default=12, help="SIGTERMs sent to builds (class signals; "
+                    "plus a quarter as many SIGINTs, SIGTERMs to import-reference, half as many at start-up)")
+    ap.add_argument("--outcomes", type=Path, help="write every hostile outcome to this file (JSON lines)")
     args = ap.parse_args()
     if args.hostile:
         return main_hostile(args)

@@ -416,59 +416,142 @@ def cls_tamper(good: Path, work: Path, stats: Stats) -> None:
 
 
 # -------------------------------------------------------------------------------------- 4 signals
+#: a signal's expected exit code (the shell's 128 + signal number)
+EXPECTED_EXIT = {signal.SIGTERM: 143, signal.SIGINT: 130}
+#: an exit later than this after the signal counts as a hang (issue 23: "promptly")
+PROMPT_S = 2.0
+#: a signal this early may reach the interpreter before it ran any of our code (the default
+#: action kills it: exit -15, nothing done), s
+EARLY_S = 0.15
+
+
+def _phase(err: str) -> str:
+    """Where a build was when it stopped, from its progress lines on stderr."""
+    if "\nwrote " in "\n" + err or err.startswith("wrote "):
+        return "after the write"
+    prog = re.findall(r"\[(\d+)/(\d+) simulations\]", err)
+    if not prog:
+        return "start-up / data loading"
+    done, total = map(int, prog[-1])
+    return "solving" if done < total else "writing / finish"
+
+
+def signal_run(argv, sig: int, delay_s: float, db: Path | None, stats: Stats, target: str,
+               env: dict | None = None) -> Outcome:
+    """Start ``solver ARGV``, send ``sig`` after ``delay_s``, judge what happened; stderr and the
+    exit code of every run are kept in the outcome's detail.
+
+    Expected: exit 128 + signal within :data:`PROMPT_S`, no traceback, one "terminated"/"interrupted"
+    line, and ``db`` (when given) either byte-identical or — only when the command says the new
+    version was already in place — a store that passes ``db info --check``. A signal that reached
+    a process which had already exited is not counted (nothing to judge)."""
+    before = _sha(db) if db is not None else None
+    proc = subprocess.Popen([PY, "-m", "exopareto.cli", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env)
+    time.sleep(delay_s)
+    if proc.poll() is not None:
+        out, err = proc.communicate()
+        o = Outcome("accepted", target, f"{signal.Signals(sig).name} after {delay_s:.2f} s",
+                    f"finished before the signal (exit {proc.returncode})")
+        stats.add(o)
+        return o
+    t0 = time.monotonic()
+    proc.send_signal(sig)
+    try:
+        out, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        o = Outcome("hang", target, f"{signal.Signals(sig).name} after {delay_s:.2f} s",
+                    f"no exit within 30 s; stderr: {err.strip()[-300:]!r}")
+        stats.add(o)
+        return o
+    dt = time.monotonic() - t0
+    rc = proc.returncode
+    phase = _phase(err + "\n" + out)
+    what = f"{signal.Signals(sig).name} after {delay_s:.2f} s ({phase}; exit {rc} in {dt:.2f} s)"
+    tail = err.strip()[-400:]
+    expected = EXPECTED_EXIT[sig]
+    completed = rc == 0 and phase == "after the write"
+    if "Traceback (most recent call last)" in err:
+        o = Outcome("traceback", target, what, tail)
+    elif completed and dt < PROMPT_S:
+        # the signal landed as the process was leaving (after its last line): the command had
+        # finished, its result is complete (checked below) — nothing a signal could still stop
+        o = Outcome("accepted", target, what, "completed as the signal arrived")
+    elif rc == -sig and delay_s < EARLY_S and not err.strip():
+        # before Python ran any of the CLI's code (interpreter start-up): the default action
+        o = Outcome("refused", target, what, "killed by the default action during interpreter start-up")
+    elif dt > PROMPT_S:
+        o = Outcome("hang", target, what, f"slow exit: {tail}")
+    elif rc != expected:
+        o = Outcome("silent", target, what, f"expected exit {expected}: {tail!r}")
+    elif not any(w in err for w in ("terminated (", "interrupted")):
+        o = Outcome("silent", target, what, f"no termination message: {tail!r}")
+    else:
+        o = Outcome("refused", target, what, err.strip().splitlines()[-1][:200])
+    stats.add(o)
+    if db is not None:
+        after = _sha(db)
+        if after != before:
+            written = "was already written" in err or completed
+            ok = False
+            if written and after is not None:
+                rc2, _, _ = _cli(["db", "info", "--db", str(db), "--check"], timeout_s=60)
+                ok = rc2 == 0
+            if not ok:
+                stats.add(Outcome("lost", target, what, "store changed" + ("" if written else " but the command said nothing was written")))
+        left = sorted(f.name for f in db.parent.iterdir() if f.name != db.name)
+        if left:
+            stats.add(Outcome("lost", target, what, f"left behind: {left}"))
+    return o
+
+
+def _build_time(argv, folder: Path, good: Path) -> float:
+    """Wall time of one unsignalled run of ``solver ARGV`` on a copy of ``good`` (seconds)."""
+    p = folder / "timing" / "prev.duckdb"
+    p.parent.mkdir(parents=True)
+    p.write_bytes(good.read_bytes())
+    t0 = time.monotonic()
+    subprocess.run([PY, "-m", "exopareto.cli", *[str(p) if a == "{db}" else a for a in argv]],
+                   capture_output=True, timeout=600)
+    return time.monotonic() - t0
+
+
 def cls_signals(good: Path, work: Path, data_dir: Path, stats: Stats, n_builds: int, n_startup: int, seed: int) -> None:
+    """SIGTERM (and SIGINT) at random moments of `build-db` — start-up, data loading, solving,
+    writing, the finish — spread uniformly over a build's measured wall time; SIGTERM during
+    `import-reference` and during the start-up of `db info --check`."""
     import random
 
     rng = random.Random(seed)
     small = ["--subjects", "05", "--conditions", "noload", "--frames", "100", "--jobs", "2"]
-    for i in range(n_builds):
+    build = ["build-db", "--db", "{db}", "--data", str(data_dir)] + small
+    t_build = _build_time(build, work / "sig", good)
+    n_int = max(2, n_builds // 4)
+    for i in range(n_builds + n_int):
+        sig = signal.SIGTERM if i < n_builds else signal.SIGINT
         p = work / f"sig{i}" / "prev.duckdb"
         p.parent.mkdir(parents=True)
         p.write_bytes(good.read_bytes())
-        before = _sha(p)
-        proc = subprocess.Popen([PY, "-m", "exopareto.cli", "build-db", "--db", str(p), "--data", str(data_dir)] + small,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        delay = rng.uniform(1.5, 25.0)
-        time.sleep(delay)
-        t0 = time.monotonic()
-        proc.send_signal(signal.SIGTERM)
-        try:
-            out, err = proc.communicate(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
-            stats.add(Outcome("hang", "signals:SIGTERM build-db", f"after {delay:.1f} s", "no exit within 30 s"))
-            continue
-        dt = time.monotonic() - t0
-        what = f"after {delay:.1f} s (exit in {dt:.1f} s)"
-        if "Traceback" in err:
-            stats.add(Outcome("traceback", "signals:SIGTERM build-db", what, err.strip().splitlines()[-1][:200]))
-        elif proc.returncode == 143 or (proc.returncode == 0 and _sha(p) != before):
-            stats.add(Outcome("refused" if proc.returncode == 143 else "accepted", "signals:SIGTERM build-db", what))
-        else:
-            stats.add(Outcome("silent", "signals:SIGTERM build-db", what, f"exit {proc.returncode}"))
-        if proc.returncode == 143 and _sha(p) != before:
-            stats.add(Outcome("lost", "signals:SIGTERM build-db", what, "store changed"))
-        left = [f.name for f in p.parent.iterdir() if f.name not in ("prev.duckdb",)]
-        if left:
-            stats.add(Outcome("lost", "signals:SIGTERM build-db", what, f"left behind: {left}"))
+        # uniform over the build's wall time (start-up, data loading, solving, writing, finish);
+        # the estimate follows the machine's load: a build that finished first shortens it
+        delay = rng.uniform(0.02, t_build + 0.2)
+        o = signal_run([str(p) if a == "{db}" else a for a in build], sig, delay, p, stats,
+                       f"signals:{signal.Signals(sig).name} build-db")
+        if "finished before the signal" in o.detail:
+            t_build = max(1.0, 0.5 * (t_build + delay))
+    ref = ["import-reference", "--db", "{db}", "--data", str(data_dir), "--no-cross-check"]
+    t_ref = _build_time(ref, work / "sigref", good)
+    for i in range(max(2, n_builds // 4)):
+        p = work / f"sigref{i}" / "prev.duckdb"
+        p.parent.mkdir(parents=True)
+        p.write_bytes(good.read_bytes())
+        signal_run([str(p) if a == "{db}" else a for a in ref], signal.SIGTERM, rng.uniform(0.05, t_ref + 0.3), p,
+                   stats, "signals:SIGTERM import-reference")
     for i in range(n_startup):
-        delay = rng.uniform(0.02, 1.5)
-        proc = subprocess.Popen([PY, "-m", "exopareto.cli", "db", "info", "--db", str(good), "--check"],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(delay)
-        proc.send_signal(signal.SIGTERM)
-        try:
-            out, err = proc.communicate(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            stats.add(Outcome("hang", "signals:SIGTERM start-up", f"after {delay:.2f} s"))
-            continue
-        if "Traceback" in err:
-            stats.add(Outcome("traceback", "signals:SIGTERM start-up", f"after {delay:.2f} s", err.strip().splitlines()[-1][:200]))
-        else:
-            stats.add(Outcome("refused" if proc.returncode in (143, -15) else "accepted", "signals:SIGTERM start-up",
-                              f"after {delay:.2f} s exit {proc.returncode}"))
+        signal_run(["db", "info", "--db", str(good), "--check"], signal.SIGTERM, rng.uniform(0.02, 1.5), None, stats,
+                   "signals:SIGTERM start-up")
 
 
 # ----------------------------------------------------------------------------------------- 4 dask

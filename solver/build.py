@@ -431,6 +431,12 @@ def _solve_unit_args(args) -> TrialFrames:
     return solve_unit(*args)
 
 
+def trial_on_worker(trial: Trial) -> Trial:
+    """The trial itself: a Dask task whose argument is the trial (~60 kB), so the scheduler can
+    recompute it when the worker holding it dies (:func:`run_units_dask`)."""
+    return trial
+
+
 def solve_unit_on_worker(*args) -> TrialFrames:
     """:func:`solve_unit` on a Dask worker (one BLAS thread: :func:`limit_blas_threads`; heap
     arrays reused: :func:`relax_malloc_trimming`)."""
@@ -590,10 +596,13 @@ def run_units_dask(trials: list[Trial], configs: list[Configuration], options: S
     """Run work units on a Dask distributed cluster; yield ``(unit, frames)`` as they complete.
 
     ``scheduler``: a scheduler address (``'tcp://host:8786'``), or a ``distributed.Client`` /
-    ``LocalCluster`` already made. The trials are scattered once; the geometry of each trial is
-    one task (run once, on a worker) that its units depend on, so Dask moves that ~1 MB result
-    to where the units run. At most ``window`` units are in flight (default 2 × the cluster's
-    threads, ≥ 4), which bounds the memory of the client and of the workers. The workers need
+    ``LocalCluster`` already made. Each trial is sent once (as the argument of a task); the
+    geometry of each trial is one task (run once, on a worker) that its units depend on, so Dask
+    moves that ~1 MB result to where the units run. At most ``window`` units are in flight (default 2 × the cluster's
+    threads, ≥ 4), which bounds the memory of the client and of the workers. A worker killed
+    mid-build loses nothing the scheduler cannot recompute (its tasks run again on the workers
+    left, or on one that joins within :data:`~exopareto.solver.cluster.NO_WORKERS_S`; after that
+    the build fails with one line and the store is unchanged). The workers need
     exopareto installed (same version) and the MyoLeg model in their cache or compilable.
     """
     try:
@@ -607,7 +616,10 @@ def run_units_dask(trials: list[Trial], configs: list[Configuration], options: S
     try:
         nthreads = sum(client.nthreads().values()) or 1
         window = max(1, window or max(4, 2 * nthreads))
-        trial_futs = client.scatter(list(trials))
+        # each trial is the argument of a task that returns it (not scattered data): the scheduler
+        # keeps the task, so a trial held only by a worker that dies is recomputed on another one
+        # (scattered data would be lost with it and every unit needing it cancelled)
+        trial_futs = [client.submit(trial_on_worker, t, pure=False) for t in trials]
         geo_futs: dict[int, object] = {}
         left = Counter(u.trial_index for u in units)
         todo = iter(units)

@@ -17,6 +17,7 @@ import contextlib
 import datetime as _dt
 import json
 import os
+import threading
 from pathlib import Path
 from typing import Iterator, Mapping
 
@@ -73,6 +74,16 @@ def _copy_previous(con: duckdb.DuckDBPyConnection, previous: Path, skip_source: 
         con.execute("DETACH _exopareto_prev").fetchall()
 
 
+#: Every store this process renamed into place (:func:`atomic_store`), in order: a SIGTERM that
+#: lands after the rename must not be reported as "nothing was written" (the CLI reads this list).
+COMMITTED: list[Path] = []
+#: The temporary files :func:`atomic_store` is writing now: the CLI's signal watchdog removes them
+#: when it has to end the process before the unwinding did (exopareto.cli._watchdog).
+PENDING: set[Path] = set()
+#: Held around the rename and its record in :data:`COMMITTED` (and by the watchdog).
+COMMIT_LOCK = threading.Lock()
+
+
 _WRITE_ERRORS = ("No space left on device", "File too large", "Disk quota exceeded", "Read-only file system",
                  "Could not write", "could not write", "Could not truncate", "Could not fsync", "Input/output error")
 
@@ -125,6 +136,7 @@ def atomic_store(db_path: Path | str, replacing_source: str | None = None, *,
         tmp = tmp_path(final)
         wal = tmp.with_name(tmp.name + ".wal")
         _remove(tmp, wal)
+        PENDING.update((tmp, wal))
         try:
             config = {}
             if memory_limit is not None:
@@ -145,7 +157,9 @@ def atomic_store(db_path: Path | str, replacing_source: str | None = None, *,
                 con.execute("CHECKPOINT").fetchall()
             finally:
                 con.close()
-            os.replace(tmp, final)
+            with COMMIT_LOCK:   # the watchdog never sees the rename done and COMMITTED not yet told
+                os.replace(tmp, final)
+                COMMITTED.append(final)   # from here on the new version is in place, whatever follows
             # a write-ahead log left by an unclean close of the *previous* file: its content was
             # replayed into the copy above (DuckDB replays it on a read-only open); it must not be
             # replayed onto the new file
@@ -165,6 +179,8 @@ def atomic_store(db_path: Path | str, replacing_source: str | None = None, *,
         except BaseException:
             _remove(tmp, wal)
             raise
+        finally:
+            PENDING.difference_update((tmp, wal))
 
 
 def _fsync_dir(folder: Path) -> None:

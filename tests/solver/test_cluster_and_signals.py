@@ -181,7 +181,7 @@ def test_sigterm_turned_into_a_library_error_still_exits_143(monkeypatch, capsys
     import exopareto.cli as cli
 
     def cmd(args):
-        cli._SIGNALLED = True          # what the SIGTERM handler records before raising
+        cli._SIGNALLED = signal.SIGTERM   # what the SIGTERM handler records before raising
         raise RuntimeError("Query interrupted")
 
     monkeypatch.setattr(cli, "build_parser", lambda argv: (lambda p: (p.set_defaults(func=cmd), p)[1])(

@@ -1,0 +1,209 @@
+"""Issue 23, class 4: every SIGTERM ends `solver` with exit 143 (SIGINT: 130) promptly, one line, no
+traceback, and the line says truthfully whether the store was written.
+
+Each case runs the `solver` program (``cli.main()`` with no argv, as the entry point does) in a
+subprocess whose command is a small function made here that puts the signal exactly where the
+fault campaign (scripts/fault_campaign.py --hostile --classes signals) found it could land: inside
+an import, inside a library that turns the exception into its own or swallows it, during a slow
+unwinding, after the new store was renamed into place, while the program leaves.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+PROLOGUE = """
+import argparse, os, signal, sys, time
+import exopareto.cli as cli
+
+def run(cmd):
+    cli.build_parser = lambda argv: (lambda p: (p.set_defaults(func=cmd), p)[1])(argparse.ArgumentParser())
+    sys.argv = ['solver']
+    cli.main()
+    print('main() returned', flush=True)   # never: the program leaves from inside main()
+"""
+
+
+def _solver(tmp_path: Path, body: str, timeout_s: float = 30.0) -> tuple[int, str, str, float]:
+    f = tmp_path / "prog.py"
+    f.write_text(PROLOGUE + textwrap.dedent(body))
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, str(f)], capture_output=True, text=True, timeout=timeout_s,
+                       cwd=tmp_path, env={"PYTHONPATH": str(tmp_path), **_env()})
+    return r.returncode, r.stdout, r.stderr, time.monotonic() - t0
+
+
+def _env() -> dict:
+    import os
+
+    return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+
+
+def test_a_signal_inside_an_import_is_handled_once_the_import_is_done(tmp_path):
+    """An exception raised inside an import can abort the interpreter (a C extension's
+    initialisation turned it into std::terminate: exit -6 at start-up; mujoco's into "ImportError:
+    initialization failed"). The import runs to its end, then the signal ends the program."""
+    (tmp_path / "slowmod.py").write_text(
+        "import os, signal, time\n"
+        "os.kill(os.getpid(), signal.SIGTERM)\n"
+        "time.sleep(0.3)\n"                       # the signal is pending during the import body
+        "open('import-completed', 'w').close()\n")
+    rc, out, err, _ = _solver(tmp_path, """
+        def cmd(args):
+            import slowmod   # noqa: F401
+            time.sleep(5)    # the retried signal lands here
+            return 0
+        run(cmd)
+        """)
+    assert (tmp_path / "import-completed").exists(), err
+    assert rc == 143 and "terminated (SIGTERM); nothing was written" in err and "Traceback" not in err, err
+
+
+def test_sigint_turned_into_a_library_error_exits_130(tmp_path):
+    """DuckDB turns a KeyboardInterrupt inside a query into its own error (seen in the campaign:
+    SIGINT during `build-db` start-up → "RuntimeError: Query interrupted" traceback, exit 1)."""
+    rc, out, err, _ = _solver(tmp_path, """
+        def cmd(args):
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(5)
+            except KeyboardInterrupt:
+                raise RuntimeError("Query interrupted") from None
+        run(cmd)
+        """)
+    assert rc == 130 and "interrupted; nothing was written" in err and "Traceback" not in err, err
+
+
+def test_a_swallowed_sigterm_still_ends_the_program_143(tmp_path):
+    """A library that catches the exception and carries on: the command finishes, the program
+    still exits 143 (not 0: the campaign saw exit 0 1.7 s after a SIGTERM)."""
+    rc, out, err, dt = _solver(tmp_path, """
+        def cmd(args):
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(5)
+            except BaseException:
+                pass
+            return 0
+        run(cmd)
+        """)
+    assert rc == 143 and "terminated (SIGTERM)" in err and "main() returned" not in out, (rc, err)
+
+
+def test_a_blocked_unwinding_is_ended_by_the_watchdog_with_its_temporary_file_removed(tmp_path):
+    """The unwinding is stuck (a cleanup that blocks): after cli.GRACE_S the program leaves 143 and
+    removes the temporary store file it was writing (store.write.PENDING)."""
+    rc, out, err, dt = _solver(tmp_path, """
+        from pathlib import Path
+        from exopareto.store import write
+        def cmd(args):
+            tmp = Path('.s.duckdb.tmp-1'); tmp.write_bytes(b'x')
+            write.PENDING.add(tmp.resolve())
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(5)
+            finally:
+                time.sleep(30)   # a cleanup that never ends
+        run(cmd)
+        """)
+    from exopareto import cli
+
+    assert rc == 143 and "terminated (SIGTERM); nothing was written" in err and "Traceback" not in err, err
+    assert dt < cli.GRACE_S + 10, dt   # not the 30 s of the cleanup (process start-up included)
+    assert not (tmp_path / ".s.duckdb.tmp-1").exists()
+
+
+def test_a_sigterm_after_the_rename_says_the_store_was_written(tmp_path):
+    """After the atomic rename the new version is complete: "nothing was written" would be false."""
+    rc, out, err, _ = _solver(tmp_path, """
+        from exopareto.store.write import atomic_store
+        def cmd(args):
+            with atomic_store('s.duckdb'):
+                pass
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)
+        run(cmd)
+        """)
+    assert rc == 143 and "Traceback" not in err, err
+    assert f"terminated (SIGTERM) after the new version of {(tmp_path / 's.duckdb').resolve()} was already written" in err
+    from exopareto import store
+
+    assert store.inspect_store(tmp_path / "s.duckdb").readable   # and it is a readable store
+
+
+def test_a_sigterm_while_the_program_leaves_is_143_not_minus_15(tmp_path):
+    """Python's finalisation resets the handlers to the default action (the campaign saw -15 and
+    -6 for SIGTERMs as `build-db` finished). Here the signal lands in logging.shutdown(), which
+    the program runs as it leaves."""
+    rc, out, err, _ = _solver(tmp_path, """
+        import logging
+        orig = logging.shutdown
+        def shutdown(*a, **k):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.2)
+            return orig(*a, **k)
+        logging.shutdown = shutdown
+        def cmd(args):
+            print('done', flush=True)
+            return 0
+        run(cmd)
+        """)
+    assert rc == 143 and "terminated (SIGTERM)" in err and "Traceback" not in err, (rc, err)
+    assert out.splitlines() == ["done"]
+
+
+def test_a_usage_error_stays_exit_2_and_help_exit_0():
+    """The program now leaves from inside main(): argparse's own exits keep their codes."""
+    r = subprocess.run([sys.executable, "-m", "exopareto.cli", "build-db", "--no-such-option"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "unrecognized arguments: --no-such-option" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "exopareto.cli", "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "usage: solver" in r.stdout
+
+
+def test_the_campaign_judges_every_signal_outcome(tmp_path, monkeypatch):
+    """The campaign's judge (scripts/hostile_campaign.py signal_run) can fail: a program that
+    ignores SIGTERM is a finding (a hang: no exit within PROMPT_S), `solver` is not."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    import hostile_campaign as hc
+    from fuzzing import Stats
+
+    st = Stats()
+    o = hc.signal_run(["db", "info", "--db", str(tmp_path / "none.duckdb")], signal.SIGTERM, 0.3, None, st, "t")
+    assert o.kind in ("refused", "accepted"), o   # obeyed (or finished first)
+    fake = tmp_path / "deaf-python"
+    fake.write_text("#!/bin/sh\ntrap '' TERM\nsleep 3\nexit 0\n")
+    fake.chmod(0o755)
+    monkeypatch.setattr(hc, "PY", str(fake))
+    o = hc.signal_run(["db", "info"], signal.SIGTERM, 0.3, None, st, "t")
+    assert o.kind == "hang", o
+    assert hc._phase("[3/9 simulations]  33 %") == "solving" and hc._phase("[9/9 simulations] 100 %") == "writing / finish"
+    assert hc._phase("") == "start-up / data loading" and hc._phase("x\nwrote 9 simulations") == "after the write"
+
+
+def test_every_help_text_renders_without_argparse_internals():
+    """A bare '%' in a help string is a format directive to argparse: build-db --help printed the
+    option's internal dict (``{'option_strings': …}``) in the middle of --measured-metabolics."""
+    import argparse
+
+    from exopareto.cli import COMMANDS, build_parser
+
+    parser = build_parser(["--help"])
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(COMMANDS) <= set(sub.choices)
+    seen, todo = set(), list(sub.choices.values())
+    while todo:
+        p = todo.pop()
+        if id(p) in seen:
+            continue
+        seen.add(id(p))
+        text = p.format_help()
+        assert "option_strings" not in text and "<argparse." not in text, p.prog
+        todo += [c for a in p._actions if isinstance(a, argparse._SubParsersAction) for c in a.choices.values()]
+    assert len(seen) >= len(COMMANDS)
