@@ -7,9 +7,33 @@ problems) print one clear line and exit 2; ``--traceback`` shows the full stack 
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
+
+
+def _started_as_program() -> bool:
+    """Whether this process is the `solver` program (its console script, or ``python -m
+    exopareto.cli``) rather than Python code importing the package."""
+    orig = list(getattr(sys, "orig_argv", []) or [])
+    if "-m" in orig:
+        i = orig.index("-m")
+        return orig[i + 1:i + 2] == ["exopareto.cli"]
+    import os
+
+    return bool(sys.argv) and os.path.basename(sys.argv[0]) == "solver"
+
+
+#: SIGTERM/SIGINT received before :func:`main` installed its handlers (while this package and
+#: argparse were imported): recorded here, acted upon by :func:`main` — Python's default SIGINT
+#: handler would print a KeyboardInterrupt traceback from the middle of an import.
+_EARLY: list[int] = []
+if _started_as_program():
+    import signal as _signal
+
+    for _sig in (_signal.SIGTERM, _signal.SIGINT):
+        _signal.signal(_sig, lambda signum, frame: _EARLY.append(signum))
+
+import argparse  # noqa: E402 - after the early handlers
+import time  # noqa: E402
 
 #: perf_counter() when the command line was imported (fallback start of `startup_time_s`).
 IMPORTED_AT = time.perf_counter()
@@ -120,17 +144,25 @@ _PROGRAM = False
 #: campaign's "promptly" is 2 s; a pool's workers are terminated within milliseconds).
 GRACE_S = 1.5
 
-#: Delay before a signal that landed inside an import is handled again, s.
+#: Delay before a signal that landed inside a C extension's initialisation is handled again, s.
 IMPORT_RETRY_S = 0.02
 
 
-def _in_import(frame) -> bool:
-    """Whether ``frame`` runs inside an import (importlib's frames are on the stack)."""
+def _in_extension_init(frame) -> bool:
+    """Whether ``frame`` runs inside the initialisation of a C extension module (an
+    ``ExtensionFileLoader``'s ``create_module``/``exec_module`` is on the stack)."""
+    from importlib.machinery import ExtensionFileLoader
+
     while frame is not None:
-        if frame.f_code.co_filename.startswith("<frozen importlib"):
+        if frame.f_code.co_name in ("exec_module", "create_module") and isinstance(
+                frame.f_locals.get("self"), ExtensionFileLoader):
             return True
         frame = frame.f_back
     return False
+
+
+#: A signal that landed inside a C extension's initialisation, not yet handled (its number).
+_DEFERRED = 0
 
 
 def _on_signal(signum, frame):
@@ -140,19 +172,21 @@ def _on_signal(signum, frame):
     import os
     import signal
 
-    global _SIGNALLED
+    global _SIGNALLED, _DEFERRED
     if _HANDLER_PID is not None and os.getpid() != _HANDLER_PID:
         os._exit(128 + signum)   # a worker still starting up: die quietly, as with the default action
     if _SIGNALLED:   # a second signal while the first one unwinds (or a library swallowed it): leave now
         if _PROGRAM:
             _leave(_SIGNALLED, "(again)")
         return
-    if _in_import(frame):
-        # An exception raised inside an import can take the interpreter down: a C extension's
-        # initialisation (pybind11: mujoco, DuckDB) turns it into std::terminate (exit -6) or into
-        # "ImportError: initialization failed". Handle the signal again once the import is done.
+    if _in_extension_init(frame):
+        # An exception raised inside a C extension's initialisation can take the interpreter
+        # down: pybind11 (mujoco, DuckDB) turns it into std::terminate (exit -6) or into
+        # "ImportError: initialization failed". Handle the signal again once that is done (a
+        # pure-Python import unwinds like any other code).
         import threading
 
+        _DEFERRED = signum
         pid = os.getpid()
         t = threading.Timer(IMPORT_RETRY_S, lambda: os.kill(pid, signum))
         t.daemon = True
@@ -260,6 +294,8 @@ def _finish_program(rc: int) -> None:
         pass
     if late and not _SIGNALLED:
         _SIGNALLED = late[0]
+    if _DEFERRED and not _SIGNALLED:   # its retry had not come yet
+        _SIGNALLED = _DEFERRED
     if _SIGNALLED:
         _stopped(True)
     _exit_now(rc)
@@ -321,10 +357,13 @@ def main(argv: list[str] | None = None) -> int:
     program = argv is None   # run as the `solver` program (not called from Python code or a test)
     if argv is None:
         argv = sys.argv[1:]
-    global _SIGNALLED, _COMMITTED_BEFORE, _PROGRAM
-    _SIGNALLED = 0
+    global _SIGNALLED, _COMMITTED_BEFORE, _PROGRAM, _DEFERRED
+    _SIGNALLED = _DEFERRED = 0
     _PROGRAM = program
     install_signal_handlers()   # first: a SIGTERM during start-up (imports, parsing) is no traceback
+    if _EARLY and program:   # a signal while the program was starting: nothing was done
+        _SIGNALLED = _EARLY[0]
+        _stopped(True)
     _COMMITTED_BEFORE = len(getattr(sys.modules.get("exopareto.store.write"), "COMMITTED", []))
     rc = _run(argv, program)
     if program:

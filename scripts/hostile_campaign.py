@@ -473,15 +473,18 @@ def signal_run(argv, sig: int, delay_s: float, db: Path | None, stats: Stats, ta
     tail = err.strip()[-400:]
     expected = EXPECTED_EXIT[sig]
     completed = rc == 0 and phase == "after the write"
-    if "Traceback (most recent call last)" in err:
+    ours = str(Path(__file__).resolve().parents[1])
+    if delay_s < EARLY_S and rc in (-sig, 1) and f'File "{ours}' not in err and "exopareto" not in out + err.replace(
+            "__editable___exopareto", ""):
+        # before Python ran any of the CLI's code (the interpreter's own start-up: site, runpy):
+        # the default action — killed (-15), or Python's own KeyboardInterrupt in `site`
+        o = Outcome("refused", target, what, "interpreter start-up, before any exopareto code: Python's default action")
+    elif "Traceback (most recent call last)" in err:
         o = Outcome("traceback", target, what, tail)
     elif completed and dt < PROMPT_S:
         # the signal landed as the process was leaving (after its last line): the command had
         # finished, its result is complete (checked below) — nothing a signal could still stop
         o = Outcome("accepted", target, what, "completed as the signal arrived")
-    elif rc == -sig and delay_s < EARLY_S and not err.strip():
-        # before Python ran any of the CLI's code (interpreter start-up): the default action
-        o = Outcome("refused", target, what, "killed by the default action during interpreter start-up")
     elif dt > PROMPT_S:
         o = Outcome("hang", target, what, f"slow exit: {tail}")
     elif rc != expected:

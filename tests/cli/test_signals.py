@@ -44,24 +44,56 @@ def _env() -> dict:
     return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
 
 
-def test_a_signal_inside_an_import_is_handled_once_the_import_is_done(tmp_path):
-    """An exception raised inside an import can abort the interpreter (a C extension's
-    initialisation turned it into std::terminate: exit -6 at start-up; mujoco's into "ImportError:
-    initialization failed"). The import runs to its end, then the signal ends the program."""
-    (tmp_path / "slowmod.py").write_text(
-        "import os, signal, time\n"
-        "os.kill(os.getpid(), signal.SIGTERM)\n"
-        "time.sleep(0.3)\n"                       # the signal is pending during the import body
-        "open('import-completed', 'w').close()\n")
-    rc, out, err, _ = _solver(tmp_path, """
+EXTENSION_LIKE = """
+import importlib.machinery, importlib.util, os, signal, sys, time
+
+class Loader(importlib.machinery.ExtensionFileLoader):
+    # runs Python code inside exec_module, as a C extension's initialisation does when it builds
+    # enums or registers types (pybind11: mujoco, DuckDB)
+    def create_module(self, spec):
+        return None
+    def exec_module(self, module):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.3)                           # the signal is pending during the initialisation
+        open('init-completed', 'w').close()
+
+def import_extension_like():
+    spec = importlib.util.spec_from_loader('fake_ext', Loader('fake_ext', 'fake_ext.so'))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+"""
+
+
+def test_a_signal_inside_a_c_extensions_initialisation_is_handled_once_it_is_done(tmp_path):
+    """An exception raised inside a C extension's initialisation can abort the interpreter
+    (pybind11 turns it into std::terminate: the campaign's exit -6 at start-up; mujoco's into
+    "ImportError: initialization failed"). The initialisation runs to its end, then the signal
+    ends the program."""
+    rc, out, err, _ = _solver(tmp_path, EXTENSION_LIKE + textwrap.dedent("""
         def cmd(args):
-            import slowmod   # noqa: F401
+            import_extension_like()
             time.sleep(5)    # the retried signal lands here
             return 0
         run(cmd)
-        """)
-    assert (tmp_path / "import-completed").exists(), err
+        """))
+    assert (tmp_path / "init-completed").exists(), err
     assert rc == 143 and "terminated (SIGTERM); nothing was written" in err and "Traceback" not in err, err
+
+
+def test_a_signal_inside_a_pure_python_import_is_not_delayed(tmp_path):
+    (tmp_path / "slowmod.py").write_text(
+        "import os, signal, time\n"
+        "os.kill(os.getpid(), signal.SIGTERM)\n"
+        "time.sleep(5)\n"
+        "open('import-completed', 'w').close()\n")
+    rc, out, err, dt = _solver(tmp_path, """
+        def cmd(args):
+            import slowmod   # noqa: F401
+            return 0
+        run(cmd)
+        """)
+    assert rc == 143 and "terminated (SIGTERM); nothing was written" in err and "Traceback" not in err, err
+    assert not (tmp_path / "import-completed").exists() and dt < 5
 
 
 def test_sigint_turned_into_a_library_error_exits_130(tmp_path):
@@ -207,3 +239,37 @@ def test_every_help_text_renders_without_argparse_internals():
         assert "option_strings" not in text and "<argparse." not in text, p.prog
         todo += [c for a in p._actions if isinstance(a, argparse._SubParsersAction) for c in a.choices.values()]
     assert len(seen) >= len(COMMANDS)
+
+
+def test_a_signal_while_the_program_imports_its_modules_stops_it_before_the_command(tmp_path):
+    """Between the first line of exopareto.cli and main() installing its handlers (argparse's
+    import, ~30 ms), Python's default SIGINT handler printed a KeyboardInterrupt traceback from
+    the middle of `import argparse` (campaign); the early handlers record the signal and main()
+    stops at once. (Earlier still, in the interpreter's own start-up — `site` — nothing of ours
+    has run: Python's default action; the campaign counts those apart.)"""
+    for sig, code, word in ((signal.SIGTERM, 143, "terminated (SIGTERM)"), (signal.SIGINT, 130, "interrupted")):
+        f = tmp_path / "early.py"
+        f.write_text(textwrap.dedent(f"""
+            import os, signal, sys, time, argparse
+            sys.orig_argv = [sys.executable, '-m', 'exopareto.cli']   # as `python -m exopareto.cli`
+            import exopareto.cli as cli
+            os.kill(os.getpid(), {int(sig)})   # lands before main()
+            time.sleep(0.2)
+            def cmd(args):
+                open('command-ran', 'w').close()
+                return 0
+            cli.build_parser = lambda argv: (lambda p: (p.set_defaults(func=cmd), p)[1])(argparse.ArgumentParser())
+            sys.argv = ['solver']
+            cli.main()
+            """))
+        r = subprocess.run([sys.executable, str(f)], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+        assert r.returncode == code and f"{word}; nothing was written" in r.stderr and "Traceback" not in r.stderr, r
+        assert not (tmp_path / "command-ran").exists()
+
+
+def test_importing_the_cli_from_python_code_leaves_the_signal_handlers_alone():
+    code = ("import signal; before = (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT))\n"
+            "import exopareto.cli\n"
+            "assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
