@@ -596,7 +596,8 @@ def variants(data: Path, window: str = "full") -> dict:
     stored = cache / ("variants.json" if window == "full" else f"variants_{window}.json")
     if stored.is_file():
         out = json.loads(stored.read_text())
-        if window != "full" or all(k in out for k in myoleg_variant_keys()):
+        if window != "full" or all((out.get(k) or {}).get("_rows_version") == MYOLEG_ROWS_VERSION
+                                   for k in myoleg_variant_keys()):
             return out
         # a cache made before a MyoLeg variant existed: add the missing MyoLeg rows only
         return _add_myoleg_variants(data, out, stored)
@@ -640,12 +641,19 @@ def _add_myoleg_variants(data: Path, out: dict, stored: Path) -> dict:
     end_s = min(VARIANT_WINDOWS["full"][1], float(read_storage(kin).time[-1]),
                 float(read_storage(ident["moments"]).time[-1]))
     names, configs = zip(*_our_configs())
+    current = {k for k, v in out.items() if isinstance(v, dict) and v.get("_rows_version") == MYOLEG_ROWS_VERSION}
     out.update(myoleg_variants(kin, Path(ident["moments"]), end_s, adjusted["mass_kg"], configs, names,
-                               skip=set(out)))
+                               skip=current | {k for k in out if not k.startswith("MyoLeg ")}))
     stored.write_text(json.dumps(out, indent=1, default=float))
     return out
 
 
+#: Version of the MyoLeg rows' recipe (a cached row of another version is re-solved). 2: the net joint
+#: moments are the ID interpolated at the frames, as the OpenSim rows use them (version 1 took the
+#: loader's periodic fit, whose end − start drift removal tilted the left hip moment by +47.7 N·m and
+#: the knee's by −29.6 N·m over the stride: the ID's last ≈ 30 ms before 1.988 s carry the filter's
+#: end effect and the off-plate heel strike, README §6 of the walk).
+MYOLEG_ROWS_VERSION = 2
 #: The MyoLeg variants compared with CMC: (label, variant); their trial carries the stride's measured
 #: ankle and frontal hip (trial_from_opensim), used by the variants that solve them.
 MYOLEG_VARIANTS = (("sagittal hip–knee", "sagittal_hk"), ("+ ankle", "sagittal_hka"),
@@ -696,10 +704,21 @@ def myoleg_variants(kin: Path, moments: Path, end_s: float, mass_kg: float, conf
     from exopareto.datasets.opensim import trial_from_opensim
     from exopareto.solver.simulate import SolverOptions, simulate_trial
 
+    import dataclasses
+
+    from exopareto.datasets.opensim import read_storage
+    from exopareto.datasets.trial import COORDINATE_FIELDS
+
     trial = trial_from_opensim(kin, moments, start_s=STRIDE_S[0], end_s=end_s, subject_id="11", trial=1,
                                condition="noload", body_mass_kg=mass_kg, toe_off_s=1.5892, side="l", n_frames=500)
     if trial.ankle_source != "measured" or trial.frontal_hip_source != "measured":
         raise RuntimeError(f"{kin}: expected the measured ankle and frontal hip of the left leg")
+    # the ID moments at the frames (linear interpolation, as the OpenSim rows take them), not the
+    # loader's periodic fit: this stride does not close (MYOLEG_ROWS_VERSION)
+    mom = read_storage(moments)
+    t = STRIDE_S[0] + trial.gait_pct / 100.0 * trial.cycle_duration_s
+    trial = dataclasses.replace(trial, **{fields[2]: np.interp(t, mom.time, mom.column(f"{c}_l_moment"))
+                                          for c, fields in COORDINATE_FIELDS.items()})
     out = {}
     for label, variant in MYOLEG_VARIANTS:
         for mname, damping, sigma_label, sigma in _myoleg_muscle_models():
@@ -717,6 +736,7 @@ def myoleg_variants(kin: Path, moments: Path, end_s: float, mass_kg: float, conf
                 continue
             out[key] = {n: sc for n, sc in zip(names, res.scalars)}
             out[key]["_time_s"] = time.perf_counter() - t0
+            out[key]["_rows_version"] = MYOLEG_ROWS_VERSION
     return out
 
 
@@ -917,7 +937,7 @@ def section(data: Path) -> str:
           "Millard fibre damping (β = 0.1). Tendon compliance ('compliant') needs a dynamic solve, which the "
           "OpenSim-model path does not have, so it is not in the table. 'MyoLeg …': the product's default "
           "solver (one averaged leg × 2, hip–knee muscles; `sagittal_hka` adds the ankle muscles with the "
-          "measured ankle) on the same stride's left leg, without ('static') and with ('damped', the default) Millard "
+          "measured ankle, `hka_frontal` also balances the measured hip adduction and rotation) on the same stride's left leg, without ('static') and with ('damped', the default) Millard "
           "fibre damping, at CMC's probe σ = 0.25 MPa and at the product's default σ = 0.6 MPa (damped + 0.6 MPa + "
           "sagittal_hk = the product's default). MyoLeg rows need a whole cycle (periodic fit), so they appear only "
           "when the comparison window is the stride."]
