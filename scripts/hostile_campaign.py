@@ -581,6 +581,11 @@ def _listener(mode: str) -> tuple[str, socket.socket]:
     return f"127.0.0.1:{s.getsockname()[1]}", s
 
 
+#: a refused scheduler address must be refused within this, s (the probe's deadline is
+#: solver/cluster.py CONNECT_TIMEOUT_S = 10 s, plus the command's start-up)
+CONNECT_BOUND_S = 20.0
+
+
 def cls_dask(good: Path, work: Path, data_dir: Path, stats: Stats, killed_worker: bool) -> None:
     silent, s1 = _listener("silent")
     garbage, s2 = _listener("garbage")
@@ -601,58 +606,187 @@ def cls_dask(good: Path, work: Path, data_dir: Path, stats: Stats, killed_worker
         rc, out, err = _cli(["build-db", "--db", str(p), "--data", str(data_dir), "--executor", "dask",
                              "--scheduler", addr, "--subjects", "05", "--conditions", "noload", "--frames", "100"],
                             timeout_s=60)
-        o = _judge(rc, out, err, expect="refuse", target="dask:" + name, what=f"{time.monotonic() - t0:.1f} s")
+        dt = time.monotonic() - t0
+        o = _judge(rc, out, err, expect="refuse", target="dask:" + name, what=f"{dt:.1f} s")
+        if o.kind == "refused" and dt > CONNECT_BOUND_S:
+            o = Outcome("hang", o.target, o.mutation, f"refused only after {dt:.0f} s: {o.detail}")
         stats.add(o)
         if _sha(p) != before:
             stats.add(Outcome("lost", "dask:" + name, "build-db"))
+        from exopareto import store
+
+        if store.is_being_rebuilt(p):
+            stats.add(Outcome("hang", "dask:" + name, "writer lock still held after the build ended"))
     for s in (s1, s2, s3):
         s.close()
     if killed_worker:
-        _killed_worker(good, work, data_dir, stats)
+        dask_killed(good, work, data_dir, stats)
 
 
-def _killed_worker(good: Path, work: Path, data_dir: Path, stats: Stats) -> None:
-    """A real loopback scheduler + one worker; the worker is killed (SIGKILL) mid-build."""
+@contextlib.contextmanager
+def dask_cluster(work: Path, n_workers: int, *, nanny: bool = False):
+    """A real Dask scheduler + ``n_workers`` single-thread workers on loopback, as processes
+    (``python -m distributed.cli.dask_scheduler`` / ``dask_worker``); yields (address, scheduler
+    process, worker processes) once every worker has registered; everything is killed at the end."""
+    sched_file = work / f"sched-{time.monotonic_ns()}.json"
     sched = subprocess.Popen([PY, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-                              "--no-dashboard", "--scheduler-file", str(work / "sched.json")],
+                              "--no-dashboard", "--scheduler-file", str(sched_file)],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    worker = None
+    workers: list[subprocess.Popen] = []
     try:
-        for _ in range(100):
-            if (work / "sched.json").exists():
-                break
-            time.sleep(0.2)
-        addr = json.loads((work / "sched.json").read_text())["address"]
-        worker = subprocess.Popen([PY, "-m", "distributed.cli.dask_worker", addr, "--nthreads", "1", "--nworkers", "1",
-                                   "--no-nanny", "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        p = work / "dask_killed" / "s.duckdb"
-        p.parent.mkdir(parents=True)
-        p.write_bytes(good.read_bytes())
-        before = _sha(p)
+        deadline = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        addr = json.loads(sched_file.read_text())["address"]
+        for _ in range(n_workers):
+            workers.append(start_worker(addr, nanny=nanny))
+        if n_workers:
+            from distributed import Client
+
+            with Client(addr, timeout=30) as c:
+                c.wait_for_workers(n_workers, timeout=120)
+        yield addr, sched, workers
+    finally:
+        for pr in workers + [sched]:
+            if pr.poll() is None:
+                pr.kill()
+            pr.wait()
+
+
+def start_worker(addr: str, *, nanny: bool = False) -> subprocess.Popen:
+    return subprocess.Popen([PY, "-m", "distributed.cli.dask_worker", addr, "--nthreads", "1", "--nworkers", "1",
+                             "--nanny" if nanny else "--no-nanny", "--no-dashboard"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _worker_pids(proc: subprocess.Popen) -> list[int]:
+    """The worker process itself, and with a nanny the worker it runs (its children)."""
+    out = [proc.pid]
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == proc.pid:
+                    out.append(int(d.name))
+            except (OSError, IndexError, ValueError):
+                continue
+    return out
+
+
+#: the build of the Dask scenarios: 2 subjects × both conditions (12 trials, 12 work units), so a
+#: kill after the first finished unit lands with most of the build still to run
+DASK_BUILD = ["--subjects", "05,07", "--frames", "100"]
+#: how long the scenarios' builds wait for a worker before giving up ($EXOPARETO_DASK_NO_WORKER_S)
+DASK_NO_WORKER_S = 15.0
+
+
+def dask_scenario(name: str, good: Path, work: Path, data_dir: Path, stats: Stats, n_workers: int, action,
+                  *, nanny: bool = False, expect: str = "either", at_start: bool = False) -> Outcome:
+    """A `build-db --executor dask` on a real loopback cluster, ``action(scheduler, workers, addr)``
+    done once the first work unit has finished (mid-build). Expected: the build completes (the
+    killed worker's tasks ran again elsewhere; the new store passes ``db info --check``) or fails
+    with one error line — within bounded time, no traceback, the previous store byte-identical,
+    the writer lock released, no file left behind. ``expect``: 'complete', 'refuse' or 'either'."""
+    from exopareto import store
+
+    target = "dask:" + name
+    folder = work / ("dask_" + re.sub(r"\W+", "_", name))
+    folder.mkdir(parents=True)
+    p = folder / "s.duckdb"
+    p.write_bytes(good.read_bytes())
+    before = _sha(p)
+    with dask_cluster(folder, n_workers, nanny=nanny) as (addr, sched, workers):
+        env = dict(os.environ, EXOPARETO_DASK_NO_WORKER_S=str(DASK_NO_WORKER_S))
         proc = subprocess.Popen([PY, "-m", "exopareto.cli", "build-db", "--db", str(p), "--data", str(data_dir),
-                                 "--executor", "dask", "--scheduler", addr, "--subjects", "05", "--conditions", "noload",
-                                 "--frames", "100"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(20.0)
-        worker.kill()
-        worker.wait()
+                                 "--executor", "dask", "--scheduler", addr] + DASK_BUILD,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        err_lines: list[str] = []
+        first = threading.Event()
+
+        def read_err():
+            for line in proc.stderr:
+                err_lines.append(line)
+                m = re.search(r"\[(\d+)/(\d+) simulations\]", line)
+                if m and 0 < int(m.group(1)) < int(m.group(2)):
+                    first.set()
+            first.set()
+
+        reader = threading.Thread(target=read_err, daemon=True)
+        reader.start()
+        if not at_start:
+            first.wait(180)
+        done_before = proc.poll() is not None
+        t0 = time.monotonic()
+        if not done_before:
+            action(sched, workers, addr)
         try:
-            out, err = proc.communicate(timeout=240)
-            o = _judge(proc.returncode, out, err, expect="refuse", target="dask:worker killed mid-build",
-                       what="SIGKILL after 20 s")
-            if proc.returncode == 0:   # finished before the kill took effect: fine, not silent
-                o = Outcome("accepted", o.target, o.mutation, "build finished")
+            out = proc.stdout.read() if proc.wait(timeout=DASK_NO_WORKER_S + 120) is not None else ""
         except subprocess.TimeoutExpired:
             proc.kill()
-            proc.communicate()
-            o = Outcome("hang", "dask:worker killed mid-build", "SIGKILL after 20 s")
-        stats.add(o)
-        if o.kind == "refused" and _sha(p) != before:
-            stats.add(Outcome("lost", "dask:worker killed mid-build", "store changed"))
-    finally:
-        for pr in (worker, sched):
-            if pr is not None and pr.poll() is None:
-                pr.kill()
-                pr.wait()
+            proc.wait()
+            out = ""
+        reader.join(10)
+        dt = time.monotonic() - t0
+        err = "".join(err_lines)
+        rc = proc.returncode
+    what = f"exit {rc} {dt:.1f} s after the action"
+    errors = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    if done_before:
+        o = Outcome("accepted", target, what, "the build finished before the action (not a test of it)")
+    elif rc is None or rc == -9:
+        o = Outcome("hang", target, what, f"no exit within {DASK_NO_WORKER_S + 120:.0f} s")
+    elif "Traceback (most recent call last)" in err:
+        o = Outcome("traceback", target, what, err.strip()[-400:])
+    elif rc == 0 and expect in ("complete", "either"):
+        rc2, _, _ = _cli(["db", "info", "--db", str(p), "--check"], timeout_s=60)
+        o = (Outcome("accepted", target, what, "completed: " + out.strip().splitlines()[-1][:160]) if rc2 == 0
+             else Outcome("lost", target, what, "completed but the new store fails db info --check"))
+    elif rc == 2 and len(errors) == 1 and expect in ("refuse", "either"):
+        o = Outcome("refused", target, what, errors[0][:220])
+        if _sha(p) != before:
+            stats.add(Outcome("lost", target, what, "store changed by a failed build"))
+    else:
+        o = Outcome("silent", target, what, f"expected {expect}: {err.strip()[-300:]!r}")
+    stats.add(o)
+    if store.is_being_rebuilt(p):
+        stats.add(Outcome("hang", target, what, "writer lock still held after the build ended"))
+    left = sorted(f.name for f in p.parent.iterdir() if f.name != p.name and not f.name.startswith("sched-"))
+    if left:
+        stats.add(Outcome("lost", target, what, f"left behind: {left}"))
+    return o
+
+
+def _kill_worker(index: int, *, under_nanny: bool = False):
+    def act(sched, workers, addr):
+        pids = _worker_pids(workers[index])
+        for pid in (pids[1:] if under_nanny else reversed(pids)):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+    return act
+
+
+def _kill_and_replace(sched, workers, addr):
+    _kill_worker(0)(sched, workers, addr)
+    time.sleep(2.0)
+    workers.append(start_worker(addr))
+
+
+def _kill_scheduler(sched, workers, addr):
+    sched.kill()
+
+
+def dask_killed(good: Path, work: Path, data_dir: Path, stats: Stats) -> None:
+    """Killed workers and schedulers mid-build (SIGKILL, after the first work unit finished)."""
+    dask_scenario("the only worker killed (SIGKILL), none left", good, work, data_dir, stats, 1, _kill_worker(0),
+                  expect="refuse")
+    dask_scenario("1 of 2 workers killed (SIGKILL)", good, work, data_dir, stats, 2, _kill_worker(0),
+                  expect="complete")
+    dask_scenario("the only worker killed, a new one joins 2 s later", good, work, data_dir, stats, 1,
+                  _kill_and_replace, expect="complete")
+    dask_scenario("a nanny's worker killed (the nanny restarts it)", good, work, data_dir, stats, 1,
+                  _kill_worker(0, under_nanny=True), nanny=True, expect="complete")
+    dask_scenario("the scheduler killed (SIGKILL)", good, work, data_dir, stats, 1, _kill_scheduler, expect="refuse")
+    dask_scenario("a cluster without any worker", good, work, data_dir, stats, 0, lambda *a: None, expect="refuse",
+                  at_start=True)
 
 
 # -------------------------------------------------------------------------------------- 5 numbers

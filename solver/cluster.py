@@ -18,8 +18,26 @@ import time
 
 #: connection (and handshake) deadline, s: a scheduler on a LAN answers in milliseconds
 CONNECT_TIMEOUT_S = 10.0
-#: how long a build waits with no worker in the cluster before giving up, s
+#: how long a build waits with no worker in the cluster before giving up, s (a killed worker's
+#: tasks run again on a worker that joins meanwhile); ``$EXOPARETO_DASK_NO_WORKER_S`` overrides it
 NO_WORKERS_S = 60.0
+
+
+def no_workers_s() -> float:
+    """:data:`NO_WORKERS_S`, or ``$EXOPARETO_DASK_NO_WORKER_S`` (seconds > 0) when set."""
+    import math
+    import os
+
+    raw = os.environ.get("EXOPARETO_DASK_NO_WORKER_S", "").strip()
+    if not raw:
+        return NO_WORKERS_S
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0 < value <= 86400):
+        raise ClusterError(f"EXOPARETO_DASK_NO_WORKER_S={raw!r}: expected seconds in (0, 86400]")
+    return value
 #: poll interval of :func:`wait_any`, s
 POLL_S = 2.0
 
@@ -85,9 +103,35 @@ def check_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
                            f"({type(exc).__name__}: {_first_line(exc)})") from None
 
 
+class _NoTraceback:
+    """A logging filter for Dask distributed's own log handlers: no traceback, no empty record.
+
+    When the scheduler dies mid-build, distributed's client logs its reconnection failures as
+    ``ERROR`` records whose message is empty and whose traceback is three chained exceptions;
+    the build's own one-line :class:`ClusterError` already says what happened."""
+
+    def filter(self, record) -> bool:
+        record.exc_info = None
+        record.exc_text = None
+        record.stack_info = None
+        return bool(str(record.getMessage()).strip())
+
+
+def quiet_tracebacks() -> None:
+    """Install :class:`_NoTraceback` on the handlers of the ``distributed`` logger (once)."""
+    import logging
+
+    handlers = logging.getLogger("distributed").handlers or logging.getLogger().handlers
+    for h in handlers:
+        if not any(isinstance(f, _NoTraceback) for f in h.filters):
+            h.addFilter(_NoTraceback())
+
+
 def connect_client(address, timeout_s: float = CONNECT_TIMEOUT_S):
     """A ``distributed.Client`` on ``address`` (checked first by :func:`check_scheduler`)."""
     from distributed import Client
+
+    quiet_tracebacks()
 
     if isinstance(address, Client):
         return address
@@ -110,6 +154,7 @@ def wait_any(client, futures, address) -> set:
     cluster lost its scheduler or has had no worker for :data:`NO_WORKERS_S`."""
     from distributed import wait
 
+    limit_s = no_workers_s()
     no_workers_since = None
     while True:
         try:
@@ -119,7 +164,10 @@ def wait_any(client, futures, address) -> set:
         except (TimeoutError, asyncio.TimeoutError):
             pass
         except Exception as exc:  # noqa: BLE001
-            raise ClusterError(f"Dask cluster {address}: {type(exc).__name__}: {_first_line(exc)}") from None
+            lost = getattr(client, "status", "running") != "running"
+            why = "lost the scheduler" if lost else "the cluster dropped the work"
+            raise ClusterError(f"Dask cluster {address}: {why} ({type(exc).__name__}: {_first_line(exc).rstrip(':')}); "
+                               "nothing was written") from None
         try:
             n = sum(client.nthreads().values())
         except Exception as exc:  # noqa: BLE001
@@ -129,8 +177,8 @@ def wait_any(client, futures, address) -> set:
             no_workers_since = None
         else:
             no_workers_since = no_workers_since or time.monotonic()
-            if time.monotonic() - no_workers_since > NO_WORKERS_S:
-                raise ClusterError(f"Dask cluster {address}: no worker for {NO_WORKERS_S:.0f} s (killed?); "
+            if time.monotonic() - no_workers_since > limit_s:
+                raise ClusterError(f"Dask cluster {address}: no worker for {limit_s:.0f} s (killed?); "
                                    "nothing was written")
 
 
