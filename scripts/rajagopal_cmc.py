@@ -740,6 +740,125 @@ def myoleg_variants(kin: Path, moments: Path, end_s: float, mass_kg: float, conf
     return out
 
 
+#: The coordinates of the force-model swap, MyoLeg's names (data sign: flexion positive), and the sets compared.
+SWAP_DOFS = ("hip_flexion", "knee_angle", "ankle_angle", "hip_adduction", "hip_rotation")
+SWAP_SETS = {"+ ankle": 3, "+ frontal hip": 5}
+#: Bump when the swap's recipe changes (its cache file name).
+SWAP_VERSION = 2
+
+
+def force_model_swap(data: Path) -> dict:
+    """Which part of MyoLeg makes its device power differ from the OpenSim model's: moment arms or
+    muscle forces? On the stride's left leg (CMC's post-RRA model, its RRA kinematics filtered as
+    OpenSim's AnalyzeTool does, the ID moments at the frames; one leg × 2, {VARIANT_FRAMES} frames)
+    the per-frame QP of the ideal mono device (the same QP for every cell) is solved with the moment
+    arms R of MyoLeg (``hka_frontal`` at the same coordinates) or of the .osim model, and the muscle
+    forces F (active capacity per unit activation; passive + fibre damping d = 0.1) of MyoLeg's MuJoCo
+    muscles or of the model's Millard muscles (rigid tendon), muscle by muscle by name. Cached in
+    the CMC cache folder. Returns {set: {"R <a> / F <b>": {"hip": {pos, neg, abs}, "knee": …}}} W/kg."""
+    cache = cache_dir(data)
+    stored = cache / f"force_swap_v{SWAP_VERSION}.json"
+    if stored.is_file():
+        return json.loads(stored.read_text())
+    from exopareto.solver.model import get_model
+    from exopareto.solver.opensim_model import OpenSimModel
+    from exopareto.solver.opensim_simulate import knee_flexion_sign, load_opensim_trial
+    from exopareto.solver.simulate import SolverOptions, trial_damping_force_n
+    from exopareto.solver.static_opt import solve_configurations
+
+    adjusted = json.loads((cache / "adjusted" / "summary.json").read_text())
+    rra2 = json.loads((cache / "rra2" / "summary.json").read_text())
+    ident = json.loads((cache / "id" / "summary.json").read_text())
+    kin = _strictly_increasing_copy(Path(rra2["kinematics"]), cache / "rra2" / "kinematics_q_clean.sto")
+    mass = adjusted["mass_kg"]
+    osm = OpenSimModel(adjusted["model"], actuated=COORDINATE_SETS["+ frontal hip"], passive=True, damping=True)
+    ot = load_opensim_trial(osm, kin, ident["moments"], start_s=STRIDE_S[0], end_s=VARIANT_WINDOWS["full"][1],
+                            subject_id="11", side="l", body_mass_kg=mass, n_frames=VARIANT_FRAMES, toe_off_s=1.5892)
+    og = osm.geometry(ot.q, ot.qd)
+    col = {d: osm.dofs.index(d + "_l") for d in SWAP_DOFS}
+    sign = {d: (knee_flexion_sign(osm, "l") if d == "knee_angle" else 1.0) for d in SWAP_DOFS}
+    q = {d: sign[d] * ot.q[:, osm._dof_idx[col[d]]] for d in SWAP_DOFS}
+    qd = {d: sign[d] * ot.qd[:, osm._dof_idx[col[d]]] for d in SWAP_DOFS}
+    M = np.stack([sign[d] * ot.moments_nm[:, col[d]] for d in SWAP_DOFS], axis=1)
+    my = get_model("hka_frontal")
+    mg = my.geometry(q["hip_flexion"], q["knee_angle"], qd["hip_flexion"], qd["knee_angle"],
+                     ankle_rad=q["ankle_angle"], ankle_speed_rad_s=qd["ankle_angle"],
+                     hip_adduction_rad=q["hip_adduction"], hip_rotation_rad=q["hip_rotation"],
+                     hip_adduction_speed_rad_s=qd["hip_adduction"], hip_rotation_speed_rad_s=qd["hip_rotation"])
+    damp = trial_damping_force_n(mg, SolverOptions(fiber_damping="millard", variant="hka_frontal"))
+    oi = [osm.muscles.index(n + "_l") for n in my.muscles]
+    R = {"MyoLeg": mg.moment_arm_m,
+         "OpenSim": np.stack([sign[d] * og.moment_arm_m[:, oi, col[d]] for d in SWAP_DOFS], axis=2)}
+    F = {"MyoLeg": (mg.active_force_n, mg.passive_force_n + damp),
+         "OpenSim": (og.active_force_n[:, oi], og.passive_force_n[:, oi])}
+    # MyoLeg's curves with the .osim model's F0 (every MuJoCo force term is ∝ F0: an exact F0 swap)
+    ratio = np.asarray(osm.max_isometric_force_n)[oi] / np.asarray(my.max_isometric_force_n)
+    F["MyoLeg curves, OpenSim F0"] = (F["MyoLeg"][0] * ratio, F["MyoLeg"][1] * ratio)
+    speed = np.stack([qd["hip_flexion"], qd["knee_angle"]], axis=1)
+    n = speed.shape[0]
+    out = {"_moment_arm_max_abs_difference_m": {d: float(np.abs(R["MyoLeg"][:, :, j] - R["OpenSim"][:, :, j]).max())
+                                                 for j, d in enumerate(SWAP_DOFS)}}
+    for name, k in SWAP_SETS.items():
+        out[name] = {}
+        for rn in R:
+            for fn in F:
+                if fn not in ("MyoLeg", "OpenSim") and rn != "MyoLeg":
+                    continue
+                amap = np.zeros((1, 2, k))
+                amap[0, :, :2] = np.eye(2)            # the ideal mono device: hip flexion and knee torques
+                sol = solve_configurations(R[rn][:, :, :k], F[fn][0], F[fn][1], M[:, :k], amap, np.ones((1, 2)),
+                                           actuator_optimal_force_nm=DEVICE_OPTIMAL_FORCE_NM)
+                p = sol.control.reshape(n, 2) * DEVICE_OPTIMAL_FORCE_NM * speed          # W, one leg
+                out[name][f"R {rn} / F {fn}"] = {
+                    j: {"pos": float(2 * np.clip(p[:, i], 0, None).mean() / mass),
+                        "neg": float(2 * np.clip(-p[:, i], 0, None).mean() / mass),
+                        "abs": float(2 * np.abs(p[:, i]).mean() / mass)} for i, j in enumerate(("hip", "knee"))}
+    stored.write_text(json.dumps(out, indent=1))
+    return out
+
+
+def force_swap_table(data: Path) -> list[str]:
+    """Markdown lines of :func:`force_model_swap` (empty if it cannot be made here)."""
+    try:
+        sw = force_model_swap(data)
+    except Exception as exc:  # noqa: BLE001 - the section says what is missing
+        return ["", f"Force-model swap not available here ({exc.__class__.__name__}: {exc})."]
+    L = ["", "### Moment arms or muscle forces? MyoLeg's and the .osim model's swapped", "",
+         f"The ideal mono device's power on the stride's left leg (× 2), one QP per cell, with the moment arms R and "
+         f"the muscle forces F (active per unit activation; passive + fibre damping 0.1) of MyoLeg or of the post-RRA "
+         f".osim model, muscle by muscle (`force_model_swap` in scripts/rajagopal_cmc.py: the same filtered RRA "
+         f"kinematics and ID moments for every cell, {VARIANT_FRAMES} frames). W/kg, hip +/− · knee +/−:", "",
+         "| balanced | " + " | ".join(sw[next(iter(SWAP_SETS))]) + " |",
+         "|---|" + "---|" * len(sw[next(iter(SWAP_SETS))])]
+    for name in SWAP_SETS:
+        cells = [f"{v['hip']['pos']:.2f}/{v['hip']['neg']:.2f} · {v['knee']['pos']:.2f}/{v['knee']['neg']:.2f}"
+                 for v in sw[name].values()]
+        L.append(f"| {name} | " + " | ".join(cells) + " |")
+    # what each swap changes, per joint, averaged over both coordinate sets and both directions (pos, neg)
+    def delta(a, b, j):
+        return float(np.mean([abs(sw[s][a][j][x] - sw[s][b][j][x]) for s in SWAP_SETS for x in ("pos", "neg")]))
+
+    diff = sw["_moment_arm_max_abs_difference_m"]
+    parts = []
+    for j in ("hip", "knee"):
+        dr = np.mean([delta("R MyoLeg / F MyoLeg", "R OpenSim / F MyoLeg", j),
+                      delta("R MyoLeg / F OpenSim", "R OpenSim / F OpenSim", j)])
+        dfm = np.mean([delta("R MyoLeg / F MyoLeg", "R MyoLeg / F OpenSim", j),
+                       delta("R OpenSim / F MyoLeg", "R OpenSim / F OpenSim", j)])
+        verdict = ("mostly the muscle forces" if dfm > 2 * dr else "mostly the moment arms" if dr > 2 * dfm
+                   else "both")
+        d0 = delta("R MyoLeg / F MyoLeg", "R MyoLeg / F MyoLeg curves, OpenSim F0", j)
+        parts.append(f"{j}: swapping R changes a device power by {dr:.2f} W/kg on average, swapping F by "
+                     f"{dfm:.2f} W/kg ({verdict}), swapping F0 alone by {d0:.2f} W/kg")
+    L += ["", "; ".join(parts) + ". Largest moment-arm difference over the stride (MyoLeg = the generic model's "
+          "geometry; the .osim model is scaled to the subject): "
+          + ", ".join(f"{d} {1000 * v:.1f} mm" for d, v in diff.items()) + ". 'F MyoLeg' = MuJoCo's "
+          "force–length–velocity and passive curves with MyoLeg's F0 and L0; 'F OpenSim' = the model's Millard "
+          "curves, post-RRA F0, l_opt, tendon slack and pennation; 'MyoLeg curves, OpenSim F0' = MyoLeg's forces "
+          "× the .osim model's F0 / MyoLeg's, muscle by muscle."]
+    return L
+
+
 def reference_row(data: Path) -> dict:
     """The study's per-trial figures for subject 11 / noload / trial 1 (bonab2021 reference grid)."""
     import csv
@@ -931,6 +1050,7 @@ def section(data: Path) -> str:
     else:
         L.append("No assisted CMC configuration has finished yet: the closest variant cannot be named from this cache.")
     L += first_half_table(summ, data)
+    L += force_swap_table(data)
     L += ["", f"Variants: our static optimisation on CMC's own post-RRA model, RRA kinematics and their inverse "
           f"dynamics, the same stride, {VARIANT_FRAMES} frames; ideal devices with the control² cost (as CMC); "
           "'static' = OpenSim SO's rigid-tendon capacity without passive force, 'damped' = + passive elastic and "
@@ -1085,18 +1205,22 @@ def main(argv=None) -> int:
                     help="run the stride in one CMC ('full') or as half 'a' / 'b' (parallel processes; see CHUNKS)")
     ap.add_argument("--summary", action="store_true", help="print the cached results as JSON and exit")
     ap.add_argument("--variants", action="store_true", help="print our solver's variants on CMC's inputs as JSON")
+    ap.add_argument("--force-swap", action="store_true",
+                    help="print the moment-arm / muscle-force swap between MyoLeg and the .osim model as JSON")
     ap.add_argument("--section", action="store_true", help="print the docs/validation.md section (markdown)")
     args = ap.parse_args(argv)
     if args.summary:
         print(json.dumps(summary(args.data), indent=2))
         return 0
-    if args.variants or args.section:
+    if args.variants or args.section or args.force_swap:
         sys.path.insert(0, str(ROOT))
         import opensim as osim
 
         osim.Logger.setLevelString("error")
         if args.variants:
             print(json.dumps({w: variants(args.data, w) for w in VARIANT_WINDOWS}, indent=2, default=float))
+        elif args.force_swap:
+            print(json.dumps(force_model_swap(args.data), indent=2))
         else:
             print(section(args.data))
         return 0

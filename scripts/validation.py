@@ -976,9 +976,8 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
             f"the Rajagopal .osim model but {f(my[0]['hip'])} → {f(my[1]['hip'])} on MyoLeg (knee {f(os_[0]['knee'])} → "
             f"{f(os_[1]['knee'])} vs {f(my[0]['knee'])} → {f(my[1]['knee'])}). MyoLeg's adduction/rotation moment arms "
             "equal OpenSim's on the generic Rajagopal model it was converted from within 4 mm (tests/solver/"
-            "test_frontal_hip.py); the candidates left are the .osim model's subject scaling and post-RRA strengths and "
-            "the muscles' force model (F0, force–length–velocity and passive curves, MuJoCo's vs Millard's), not "
-            "separated here.")
+            "test_frontal_hip.py); the table \"Moment arms or muscle forces?\" of that section swaps the two models' "
+            "moment arms and muscle forces to say which of them makes the difference.")
     L.append(
         f"**Summary.** Balancing the frontal hip changes the ideal devices' mean abs P by at most {100 * change:.0f} % "
         f"on MyoLeg: mono {f(hk['noload']['mono abs'])} → {f(fr['noload']['mono abs'])} W/kg noload and "
