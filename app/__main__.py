@@ -153,6 +153,7 @@ async def snapshot(app, out: Path, size: tuple[int, int], keys: tuple[str, ...] 
         for key in keys:
             await pilot.press(key)
             await pilot.pause()
+        await app.workers.wait_for_complete()   # the store's integrity check (its warning is shown)
         await pilot.pause(0.05)
         out.parent.mkdir(parents=True, exist_ok=True)
         app.save_screenshot(filename=out.name, path=str(out.parent.resolve()))

@@ -93,8 +93,21 @@ class MainScreen(MarkRows, DesignKeys, Screen):
         self.table.show_results(self.results)
         self._designs_changed()
         self.table.focus()
-        if self.integrity_warning:
-            self.notify(self.integrity_warning, title="Store integrity", severity="warning", timeout=30)
+        # the content checksum reads every row of the store (profiles, activations: gigabytes on
+        # a fine grid), so it runs in a thread after the first screen; a failure is shown when found
+        self.run_worker(self._check_integrity, thread=True, group="integrity", exit_on_error=False)
+
+    def _check_integrity(self) -> None:
+        """Thread: :func:`checksum_warning` of the store; a warning goes to the status line and a
+        notification (on the UI thread)."""
+        warning = checksum_warning(self.db_path)
+        if warning:
+            self.app.call_from_thread(self._integrity_failed, warning)
+
+    def _integrity_failed(self, warning: str) -> None:
+        self.integrity_warning = warning
+        self._update_status()
+        self.notify(warning, title="Store integrity", severity="warning", timeout=30)
 
     # ---- results ----------------------------------------------------------------------------
     def recompute(self) -> None:
@@ -338,7 +351,6 @@ class ExoParetoApp(App):
             self.problem = unreadable(self.db_path, exc)
             return StoreErrorScreen(self.problem)
         self.main = MainScreen(s.db_path, s.grid, s.sources, s.settings, s.view, self.export_dir)
-        self.main.integrity_warning = checksum_warning(self.db_path)
         notice = rebuild_notice(self.db_path)
         if notice:
             self._store_notice(notice, "Store being rebuilt", "information")

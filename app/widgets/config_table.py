@@ -6,8 +6,15 @@ it formats and sorts, it computes nothing). Keys: ``a`` / ``b`` pick the row und
 click on a header sorts by that column (again: reverse).
 
 Designs A and B are also pinned as the first rows (``fixed_rows``: they never scroll away, so the
-first screen shows both whatever the sort), above the full list where they appear again, marked.
+first screen shows both whatever the sort), above the list where they appear again, marked.
 Headers take two lines (name over unit), which keeps every column on a 180-column screen.
+
+Fine grids (thousands of configurations): the table holds one window of the rows in display order
+(:mod:`exopareto.app.table_order`: sorted, or the fronts and the A/B neighbourhoods first), one
+page (``PAGE_ROWS``) at first and a page more each time the cursor or the scroll reaches its end;
+``f`` cycles a filter (all, fronts, A/B neighbourhoods, one device). So an input change formats
+and updates at most the window's cells, whatever the grid's size; the border says which rows of
+how many are held.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from textual.binding import Binding
 from textual.widgets import DataTable
 
 from exopareto.app.messages import DesignChosen
+from exopareto.app.table_order import FILTERS, PAGE_ROWS, display_order, next_filter
 from exopareto.app.table_columns import (  # noqa: F401 - re-exported for the app and tests
     ALL_FRONT_MARK, COLUMN_BY_KEY, COLUMNS, DESIGN_STYLE, FRONT_STYLE, NEEDED, SORTABLE, Column,
     _cell, column_texts, row_key)
@@ -43,6 +51,7 @@ class ConfigTable(DataTable):
         Binding("b", "pick('B')", "Design B"),
         Binding("s", "cycle_sort", "Sort"),
         Binding("r", "reverse_sort", "Reverse"),
+        Binding("f", "cycle_filter", "Filter"),
     ]
     _hold_refresh = False   # True while cells are updated in place (:meth:`_update_in_place`)
     _refresh_held = False   # a refresh was asked for meanwhile
@@ -56,6 +65,8 @@ class ConfigTable(DataTable):
         self.designs: dict[str, tuple[str, str] | None] = {"A": None, "B": None}
         self._keys: list[str] = []          # row keys in display order
         self._texts: dict[str, list[Spec]] = {}  # cell specs shown per row key
+        self.filter = "all"                 # table_order.FILTERS
+        self.window_rows = PAGE_ROWS        # rows of the display order held (grows on scrolling)
 
     def on_mount(self) -> None:
         for col in COLUMNS:
@@ -76,13 +87,10 @@ class ConfigTable(DataTable):
         self.designs[slot] = (device, label)
         self._rebuild()
 
-    def _sorted(self, frame: pl.DataFrame) -> pl.DataFrame:
-        if self.sort_key is None:
-            return frame
-        col = COLUMN_BY_KEY[self.sort_key].value
-        if col not in frame.columns:
-            return frame
-        return frame.sort(col, descending=self.sort_descending, nulls_last=True, maintain_order=True)
+    def _ordered(self, frame: pl.DataFrame) -> pl.DataFrame:
+        """``frame`` filtered and in display order (:func:`exopareto.app.table_order.display_order`)."""
+        col = COLUMN_BY_KEY[self.sort_key].value if self.sort_key is not None else None
+        return display_order(frame, col, self.sort_descending, self.filter, self.designs)
 
     def _mark(self, device: str, label: str, front: object, front_all: object) -> Spec:
         tags = [s for s, d in self.designs.items() if d == (device, label)]
@@ -179,7 +187,8 @@ class ConfigTable(DataTable):
         return super().refresh(*regions, **kwargs)
 
     def _rebuild(self) -> None:
-        """Show ``self._frame`` in the current sort order.
+        """Show ``self._frame`` in the current order: designs A and B pinned, then the first
+        ``window_rows`` rows of the display order.
 
         Fast path (the usual case of an input change): when the rows come out in the same order,
         only the cells whose text or style changed are updated in place (widening a column when
@@ -188,17 +197,22 @@ class ConfigTable(DataTable):
         """
         if self._frame is None:
             return
-        shown = self._sorted(self._frame)
+        shown = self._ordered(self._frame)
         self._shown = shown
-        present = set(shown.columns)
-        data = {c: shown.get_column(c).to_list() for c in NEEDED if c in present}
-        keys = [row_key(d, lab) for d, lab in zip(data["device"], data["label"])]
+        window = shown.head(self.window_rows)
+        pins = [(slot, d) for slot, d in self.designs.items() if d is not None]
+        pin_frames = [self._frame.filter((pl.col("device") == d[0]) & (pl.col("label") == d[1])).head(1)
+                      for _, d in pins]
+        pinned = [slot for (slot, _), f in zip(pins, pin_frames) if f.height]
+        view = pl.concat([f for f in pin_frames if f.height] + [window], how="vertical_relaxed") \
+            if pinned else window
+        present = set(view.columns)
+        data = {c: view.get_column(c).to_list() for c in NEEDED if c in present}
+        keys = ([PIN_PREFIX + slot for slot in pinned]
+                + [row_key(d, lab) for d, lab in zip(data["device"][len(pinned):], data["label"][len(pinned):])])
         specs = self._specs(data)
-        pinned = [(slot, keys.index(row_key(*d))) for slot, d in self.designs.items()
-                  if d is not None and row_key(*d) in keys]
-        keys = [PIN_PREFIX + slot for slot, _ in pinned] + keys
-        specs = [specs[i] for _, i in pinned] + specs
         self.fixed_rows = len(pinned)
+        self._update_border(window.height, shown.height)
         if keys == self._keys:
             self._update_in_place(keys, specs)
             return
@@ -213,6 +227,59 @@ class ConfigTable(DataTable):
         self._keys = keys
         if cursor_key is not None and cursor_key in self.rows:
             self.move_cursor(row=self.get_row_index(cursor_key), animate=False)
+
+    def _update_border(self, held: int, total: int) -> None:
+        """Border subtitle: which rows of how many are held, the filter, the keys to reach more."""
+        parts = []
+        if self.filter != "all":
+            parts.append(f"filter: {FILTERS[self.filter]}")
+        if held < total:
+            parts.append(f"rows 1–{held} of {total}: scroll on for more, s sort, f filter")
+        elif total > PAGE_ROWS or self.filter != "all":
+            parts.append(f"{total} rows · f filter")
+        text = " · ".join(parts)
+        if self.border_subtitle != text:
+            self.border_subtitle = text
+
+    def extend_window(self) -> bool:
+        """Hold one page more of the display order (added below, nothing rebuilt); False when
+        every row is held already."""
+        if self._shown is None or self.window_rows >= self._shown.height:
+            return False
+        start = self.window_rows
+        self.window_rows += PAGE_ROWS
+        more = self._shown.slice(start, PAGE_ROWS)
+        data = {c: more.get_column(c).to_list() for c in NEEDED if c in more.columns}
+        keys = [row_key(d, lab) for d, lab in zip(data["device"], data["label"])]
+        for key, row in zip(keys, self._specs(data)):
+            self._texts[key] = row
+            self.add_row(*(self._text(sp) for sp in row), key=key)
+        self._keys = self._keys + keys
+        self._update_border(min(self.window_rows, self._shown.height), self._shown.height)
+        return True
+
+    #: rows from the end of the window at which the cursor or the scroll adds a page
+    _EXTEND_MARGIN = 5
+
+    def watch_cursor_coordinate(self, old, new) -> None:
+        super().watch_cursor_coordinate(old, new)
+        if new.row >= self.row_count - self._EXTEND_MARGIN:
+            self.call_later(self.extend_window)
+
+    def watch_scroll_y(self, old_value: float, new_value: float) -> None:
+        super().watch_scroll_y(old_value, new_value)
+        if new_value > old_value and new_value >= self.max_scroll_y - self._EXTEND_MARGIN:
+            self.call_later(self.extend_window)
+
+    def action_cycle_filter(self) -> None:
+        self.set_filter(next_filter(self.filter))
+
+    def set_filter(self, name: str) -> None:
+        """Show only the rows of filter ``name`` (:data:`exopareto.app.table_order.FILTERS`)."""
+        if name not in FILTERS:
+            raise ValueError(f"unknown filter {name!r}; choose from {', '.join(FILTERS)}")
+        self.filter, self.window_rows = name, PAGE_ROWS
+        self._rebuild()
 
     def _update_in_place(self, keys: list[str], specs: list[list[Spec]]) -> None:
         """Update the cells whose spec changed; one table refresh at the end."""
@@ -242,6 +309,7 @@ class ConfigTable(DataTable):
         if descending is None:
             descending = (not self.sort_descending) if key == self.sort_key else False
         self.sort_key, self.sort_descending = key, descending
+        self.window_rows = PAGE_ROWS
         self._update_headers()
         self._rebuild()
 

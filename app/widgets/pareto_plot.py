@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import polars as pl
 from textual_plotext import PlotextPlot
 
@@ -53,7 +54,8 @@ class ParetoPlot(PlotextPlot):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         self.border_title = "Pareto"
-        self.n_points = 0  # points drawn at the last update (tests, status)
+        self.n_points = 0  # configurations plotted at the last update (tests, status)
+        self.n_drawn = 0   # points drawn for them (dominated ones thinned: :func:`thinned`)
         self.labels: dict[str, str] = {}   # slot -> design label written on the plot
         self._last: tuple | None = None     # the last show() arguments (re-placed on resize)
 
@@ -67,34 +69,39 @@ class ParetoPlot(PlotextPlot):
         x_col, y_col, front_col, y_what, x_what = VIEWS[view]
         plt = self.plt
         plt.clear_figure()
-        n = 0
-        names = ("device", "label", x_col, y_col, front_col)
-        rows = [dict(zip(names, values)) for values in zip(*(frame.get_column(c).to_list() for c in names))]
-        by_design = {(r["device"], r["label"]): r for r in rows}
-        xs, ys = [], []
+        devices = frame.get_column("device").to_numpy().astype(str)
+        labels = frame.get_column("label").to_numpy().astype(str)
+        x = frame.get_column(x_col).cast(pl.Float64).fill_null(np.nan).to_numpy()
+        y = frame.get_column(y_col).cast(pl.Float64).fill_null(np.nan).to_numpy()
+        on_front = frame.get_column(front_col).fill_null(False).to_numpy().astype(bool)
+        usable = (labels != "ideal") & np.isfinite(x) & np.isfinite(y)
+        by_design = {d: {x_col: float(x[i]), y_col: float(y[i])} for d in designs.values() if d is not None
+                     for i in np.flatnonzero((devices == d[0]) & (labels == d[1]))[:1]}
+        n = int(usable.sum())
+        lims = (_padded(x[usable]), _padded(y[usable])) if n else None
+        cells = self._cells()
+        self.n_drawn = 0
         for device in ("mono", "bi"):
-            pts = [r for r in rows if r["device"] == device and r["label"] != "ideal"
-                   and _finite(r[x_col]) and _finite(r[y_col])]
-            if not pts:
+            sel = usable & (devices == device)
+            if not sel.any():
                 continue
-            n += len(pts)
-            xs += [r[x_col] for r in pts]
-            ys += [r[y_col] for r in pts]
-            others = [r for r in pts if not r[front_col]]
-            front = sorted((r for r in pts if r[front_col]), key=lambda r: r[x_col])
             color = DEVICE_COLORS[device]
-            if others:
-                plt.scatter([r[x_col] for r in others], [r[y_col] for r in others],
-                            marker="dot", color=color)
-            if front:
-                plt.plot([r[x_col] for r in front], [r[y_col] for r in front], marker="braille",
-                         color=color)
-                plt.scatter([r[x_col] for r in front], [r[y_col] for r in front], marker="●",
-                            color=color)
+            others = sel & ~on_front
+            if others.any():
+                ox, oy = thinned(x[others], y[others], *lims, cells)
+                self.n_drawn += len(ox)
+                plt.scatter(ox, oy, marker="dot", color=color)
+            front = np.flatnonzero(sel & on_front)
+            if front.size:
+                front = front[np.argsort(x[front], kind="stable")]
+                fx, fy = x[front].tolist(), y[front].tolist()
+                plt.plot(fx, fy, marker="braille", color=color)
+                plt.scatter(fx, fy, marker="●", color=color)
+                self.n_drawn += len(fx)
         self.n_points = n
         self.labels = {}
         if n:
-            (x0, x1), (y0, y1) = _padded(xs), _padded(ys)
+            (x0, x1), (y0, y1) = lims
             plt.xlim(x0, x1)
             plt.ylim(y0, y1)
             plt.xticks(*tick_labels(nice_ticks(x0, x1, 5)))
@@ -104,20 +111,24 @@ class ParetoPlot(PlotextPlot):
         plt.xlabel(x_what)
         if n == 0:
             plt.title(f"{condition}: no configuration has both a reduction and a power value")
+        thin = f" ({self.n_drawn} of {n} drawn: the rest share their 1/8 cell)" if n > self.n_drawn else ""
         self.border_title = (f"Pareto {condition}, η {regen_pct:.0f} %  [cyan]● mono[/] [#ffa500]● bi[/] "
-                             f"line: front, ·: dominated")
+                             f"line: front, ·: dominated{thin}")
         self.border_subtitle = f"p: {next_view(view)} view"
         self.refresh()
+
+    def _cells(self) -> tuple[int, int]:
+        """The plot canvas in characters (columns, rows): the widget's size less ticks, title and
+        labels; a typical one before the first layout (the plot is drawn again on resize)."""
+        w, h = self.size.width, self.size.height
+        return (w - 8, h - 4) if w > 20 and h > 8 else (60, 16)
 
     def _label_designs(self, plt, by_design, designs, x_col, y_col, xlim, ylim) -> None:
         """Mark design A's point with the letter A and write "A mono:Cb" beside it (B likewise),
         whole and inside the plot: to the right of the point in the plot's left half, ending left
         of it in the right half; when the two labels would share a text row, B's moves one row
         (at most two)."""
-        # the plot's canvas in characters (the widget's size less ticks, title and labels; a
-        # typical one before the first layout: the labels are placed again on resize)
-        w, h = self.size.width, self.size.height
-        width, height = (w - 8, h - 4) if w > 20 and h > 8 else (60, 16)
+        width, height = self._cells()
         row_h = (ylim[1] - ylim[0]) / height
         taken: list[tuple[float, float, float]] = []      # (row y, x from, x to) in data units
         for slot, design in designs.items():
@@ -140,7 +151,30 @@ class ParetoPlot(PlotextPlot):
             plt.text(text, tx, y, color=DESIGN_COLORS[slot], alignment="right" if right_half else "left")
 
 
-def _padded(values: list[float], frac: float = 0.06) -> tuple[float, float]:
-    lo, hi = min(values), max(values)
+#: Sub-cells per character cell (columns, rows) in which :func:`thinned` keeps one point each.
+THIN_SUBCELLS = (2, 4)
+
+
+def thinned(xs, ys, xlim: tuple[float, float], ylim: tuple[float, float],
+            cells: tuple[int, int], sub: tuple[int, int] = THIN_SUBCELLS) -> tuple[list[float], list[float]]:
+    """The points (x, y in data units) thinned to the first one in each of the canvas's
+    ``cells[0]·sub[0]`` × ``cells[1]·sub[1]`` sub-cells of ``xlim`` × ``ylim``, in their order.
+
+    A character cell shows one marker however many points fall into it, so on a fine grid (up to
+    thousands of dominated configurations) this draws the same picture with at most a few points
+    per cell; points kept are real configurations, at their exact coordinates."""
+    if len(xs) <= 1:
+        return list(xs), list(ys)
+    x, y = np.asarray(xs, float), np.asarray(ys, float)
+    nx, ny = max(1, cells[0] * sub[0]), max(1, cells[1] * sub[1])
+    ix = np.clip(((x - xlim[0]) / ((xlim[1] - xlim[0]) or 1.0) * nx).astype(int), 0, nx - 1)
+    iy = np.clip(((y - ylim[0]) / ((ylim[1] - ylim[0]) or 1.0) * ny).astype(int), 0, ny - 1)
+    _, first = np.unique(ix * ny + iy, return_index=True)
+    keep = np.sort(first)
+    return x[keep].tolist(), y[keep].tolist()
+
+
+def _padded(values, frac: float = 0.06) -> tuple[float, float]:
+    lo, hi = float(np.min(values)), float(np.max(values))
     pad = (hi - lo) * frac or max(abs(hi) * 0.05, 0.05)
     return lo - pad, hi + pad

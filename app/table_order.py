@@ -1,0 +1,145 @@
+"""Which configurations the table shows first, and which it shows at all (no Textual).
+
+A fine grid has thousands of configurations (the 1 N·m grid: 3,364 per condition); the table
+holds one window of them (:data:`PAGE_ROWS` rows, growing by a page when scrolled to its end), so
+what comes first matters:
+
+* sorted by a column (``s``, a header click): every configuration in that column's order;
+* unsorted, on a grid of more than one page: :func:`focus_order` — the configurations on a front
+  first (★ per device, ◆ across devices), each device's front in order of power (as the Pareto
+  plot draws it), then the neighbourhood of designs A and B (same device, hip and knee limits each
+  within :data:`NEIGHBOUR_STEPS` grid steps of the design's), nearest first, then the unlimited
+  (ideal) references, then every other configuration in the calculator's order;
+* unsorted, on a grid of at most one page: the calculator's order (device, ideal, limits).
+
+A filter (``f``, :data:`FILTERS`) narrows the rows first: all, the fronts only, the A/B
+neighbourhoods only, one device. Everything stays reachable: scroll on (the window grows), sort,
+or filter.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+import polars as pl
+
+#: Rows the table holds at first, and adds each time it is scrolled to the end of its rows.
+PAGE_ROWS = 100
+#: Neighbourhood of a design: hip and knee limits each within this many grid steps (distinct
+#: limit values of its device) of the design's, so 5 × 5 configurations around it.
+NEIGHBOUR_STEPS = 2
+#: Filters of key ``f``, in cycling order: name → what the border says.
+FILTERS = {"all": "all configurations", "fronts": "fronts only (★ ◆)",
+           "near": "neighbourhoods of A and B only", "mono": "mono-articular only",
+           "bi": "bi-articular only"}
+FILTER_ORDER = tuple(FILTERS)
+
+
+def next_filter(name: str) -> str:
+    """The filter after ``name`` in :data:`FILTER_ORDER`."""
+    return FILTER_ORDER[(FILTER_ORDER.index(name) + 1) % len(FILTER_ORDER)]
+
+
+def _bool(frame: pl.DataFrame, column: str) -> np.ndarray:
+    if column not in frame.columns:
+        return np.zeros(frame.height, bool)
+    return frame.get_column(column).fill_null(False).to_numpy().astype(bool)
+
+
+def _float(frame: pl.DataFrame, column: str) -> np.ndarray:
+    if column not in frame.columns:
+        return np.full(frame.height, np.nan)
+    return frame.get_column(column).cast(pl.Float64).fill_null(np.nan).to_numpy()
+
+
+def on_front(frame: pl.DataFrame) -> np.ndarray:
+    """(rows,) bool: marked in the table as on a front (``front`` ★ or ``front_all`` ◆)."""
+    return _bool(frame, "front") | _bool(frame, "front_all")
+
+
+def _steps(values: np.ndarray, devices: np.ndarray) -> np.ndarray:
+    """Index of each limit among its device's distinct finite limits [grid steps]; −1 = unlimited."""
+    out = np.full(values.shape, -1, int)
+    for dev in np.unique(devices):
+        sel = (devices == dev) & np.isfinite(values)
+        if sel.any():
+            distinct = np.unique(values[sel])
+            out[sel] = np.searchsorted(distinct, values[sel])
+    return out
+
+
+def neighbour_distance(frame: pl.DataFrame, designs: Mapping[str, tuple[str, str] | None],
+                       steps: int = NEIGHBOUR_STEPS) -> np.ndarray:
+    """(rows,) distance [grid steps, Chebyshev over hip and knee] to the nearest of designs A and B
+    of the same device, for rows within ``steps`` of one; ``inf`` elsewhere (and for unlimited
+    rows, and when neither design is a torque-limited row of the frame)."""
+    n = frame.height
+    dist = np.full(n, np.inf)
+    if n == 0:
+        return dist
+    devices = frame.get_column("device").to_numpy().astype(str)
+    labels = frame.get_column("label").to_numpy().astype(str)
+    hip = _steps(_float(frame, "hip_limit_nm"), devices)
+    knee = _steps(_float(frame, "knee_limit_nm"), devices)
+    limited = (hip >= 0) & (knee >= 0)
+    for design in designs.values():
+        if design is None:
+            continue
+        hit = np.flatnonzero((devices == design[0]) & (labels == design[1]) & limited)
+        if hit.size == 0:
+            continue
+        i = hit[0]
+        d = np.maximum(np.abs(hip - hip[i]), np.abs(knee - knee[i])).astype(float)
+        d[~((devices == design[0]) & limited) | (d > steps)] = np.inf
+        dist = np.minimum(dist, d)
+    return dist
+
+
+def filter_mask(frame: pl.DataFrame, name: str, designs: Mapping[str, tuple[str, str] | None]) -> np.ndarray:
+    """(rows,) bool: the rows filter ``name`` (:data:`FILTERS`) keeps."""
+    if name not in FILTERS:
+        raise ValueError(f"filter: {name!r}: expected one of {', '.join(FILTER_ORDER)}")
+    if name == "all":
+        return np.ones(frame.height, bool)
+    if name == "fronts":
+        return on_front(frame)
+    if name == "near":
+        return np.isfinite(neighbour_distance(frame, designs))
+    return frame.get_column("device").to_numpy().astype(str) == name
+
+
+def focus_order(frame: pl.DataFrame, designs: Mapping[str, tuple[str, str] | None]) -> np.ndarray:
+    """Row indices of ``frame`` in the focus order of the module docstring: front rows (by device
+    in the frame's order of devices, each by power with regeneration, then reduction), the A/B
+    neighbourhoods (nearest first), the ideal rows, the rest (the frame's order). Stable: ties
+    keep the frame's order."""
+    n = frame.height
+    front = on_front(frame)
+    dist = neighbour_distance(frame, designs)
+    ideal = frame.get_column("label").to_numpy().astype(str) == "ideal"
+    group = np.where(front & ~ideal, 0, np.where(np.isfinite(dist) & ~ideal, 1, np.where(ideal, 2, 3)))
+    devices = frame.get_column("device").to_numpy().astype(str)
+    first_seen = {d: i for i, d in reversed(list(enumerate(devices)))}
+    device_rank = np.array([first_seen[d] for d in devices], float)   # the frame's device order
+    power = _float(frame, "power_regen_w_per_kg_mean")
+    power = np.where(np.isfinite(power), power, np.inf)
+    idx = np.arange(n)
+    # secondary keys per group: fronts by (device, power); neighbours by distance; others: index
+    k1 = np.where(group == 0, device_rank, np.where(group == 1, np.where(np.isfinite(dist), dist, 0), 0.0))
+    k2 = np.where(group == 0, power, 0.0)
+    return np.lexsort((idx, k2, k1, group))
+
+
+def display_order(frame: pl.DataFrame, sort_value: str | None, descending: bool, filter_name: str,
+                  designs: Mapping[str, tuple[str, str] | None], page_rows: int = PAGE_ROWS) -> pl.DataFrame:
+    """``frame`` filtered (:func:`filter_mask`) and in the order the table shows it: by column
+    ``sort_value`` (nulls last, ties in the frame's order), else :func:`focus_order` when more
+    than ``page_rows`` rows remain, else the frame's order."""
+    mask = filter_mask(frame, filter_name, designs)
+    shown = frame if mask.all() else frame.filter(pl.Series(mask))
+    if sort_value is not None and sort_value in shown.columns:
+        return shown.sort(sort_value, descending=descending, nulls_last=True, maintain_order=True)
+    if shown.height > page_rows:
+        return shown[focus_order(shown, designs)]
+    return shown
