@@ -191,7 +191,9 @@ def reading_notes(frame: pl.DataFrame, designs: dict[str, tuple[str, str] | None
         parts.append("n = 1 trial: no SD")
     a, b = (designs or {}).get("A"), (designs or {}).get("B")
     if a and b and a != b and {"reduction_pct_mean", "reduction_unpowered_pct_mean"} <= set(frame.columns):
-        rows = {(d, lab): (r, u) for d, lab, r, u in frame.select(
+        ab = frame.filter(((pl.col("device") == a[0]) & (pl.col("label") == a[1]))
+                          | ((pl.col("device") == b[0]) & (pl.col("label") == b[1])))
+        rows = {(d, lab): (r, u) for d, lab, r, u in ab.select(
             "device", "label", "reduction_pct_mean", "reduction_unpowered_pct_mean").iter_rows()}
         if a in rows and b in rows and None not in rows[a] + rows[b]:
             d_raw, d_pen = rows[b][0] - rows[a][0], rows[b][1] - rows[a][1]

@@ -129,6 +129,13 @@ def store_identity(db_path: Path | str) -> tuple | None:
 WARNING_MAX_CHARS = 120
 
 
+#: DuckDB's memory limit and threads for the app's integrity check (it hashes every row of the
+#: store, in the background: bounded so the app stays within its memory budget and one core
+#: stays free for the screen; docs/app.md#speed)
+CHECK_MEMORY_LIMIT = "500MB"
+CHECK_THREADS = 1
+
+
 def checksum_warning(db_path: Path | str) -> str | None:
     """A short warning (≤ :data:`WARNING_MAX_CHARS`) when anything in the store cannot be verified:
     a source or the shared tables that differ from their checksum, cannot be read, have no checksum
@@ -136,7 +143,8 @@ def checksum_warning(db_path: Path | str) -> str | None:
     from exopareto import store
 
     try:
-        bad = [r for r in store.verify_checksums(db_path) if r["status"] != "ok"]
+        bad = [r for r in store.verify_checksums(db_path, memory_limit=CHECK_MEMORY_LIMIT, threads=CHECK_THREADS)
+               if r["status"] != "ok"]
     except Exception as exc:  # noqa: BLE001 - a warning, never a crash
         return f"STORE NOT VERIFIED: cannot check it ({exc})"[:WARNING_MAX_CHARS]
     if not bad:

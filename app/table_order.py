@@ -120,8 +120,8 @@ def focus_order(frame: pl.DataFrame, designs: Mapping[str, tuple[str, str] | Non
     ideal = frame.get_column("label").to_numpy().astype(str) == "ideal"
     group = np.where(front & ~ideal, 0, np.where(np.isfinite(dist) & ~ideal, 1, np.where(ideal, 2, 3)))
     devices = frame.get_column("device").to_numpy().astype(str)
-    first_seen = {d: i for i, d in reversed(list(enumerate(devices)))}
-    device_rank = np.array([first_seen[d] for d in devices], float)   # the frame's device order
+    _, first_seen, inverse = np.unique(devices, return_index=True, return_inverse=True)
+    device_rank = first_seen[inverse].astype(float)     # the frame's order of devices
     power = _float(frame, "power_regen_w_per_kg_mean")
     power = np.where(np.isfinite(power), power, np.inf)
     idx = np.arange(n)

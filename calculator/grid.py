@@ -71,6 +71,9 @@ class ConditionGrid:
     neg: np.ndarray = field(init=False)        #: device p⁻ (hip + knee), regenerable, positive
     power: np.ndarray = field(init=False)      #: device mean|P| (hip + knee)
     max_pos: np.ndarray = field(init=False)    #: hip + knee maximum positive power
+    #: statistics of the arrays above per statistics choice (calculator.results._batch_stats):
+    #: they never change after loading, so the app reduces them once, not per input change
+    stats_cache: dict = field(init=False, default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         q = self.q

@@ -191,8 +191,13 @@ def summary_values(cg: ConditionGrid, t: TrialResults, settings=None) -> dict[st
              t.thigh_inertia_kg_m2, t.shank_inertia_kg_m2)
     filtered = (red, t.penalty_w_per_kg, t.reduction_penalised_pct, t.reduction_unpowered_pct,
                 t.efficiency_loss_pct, t.regen_improvement_pct, cg.power, t.power_regen_w_per_kg)
-    m, sd = _batch_stats(cg, settings, plain, tukey=False)
-    mt, sdt = _batch_stats(cg, settings, filtered, tukey=True)
+    # the stored figures do not depend on the settings: their statistics are computed once per
+    # condition grid and statistics choice (ConditionGrid.stats_cache), not on every input change
+    fixed = {id(x): name for name, x in (("metabolic_w_per_kg", cg.q["metabolic_w_per_kg"]), ("hip_abs", cg.hip_abs),
+                                        ("knee_abs", cg.knee_abs), ("neg", cg.neg), ("pos", cg.pos),
+                                        ("max_pos", cg.max_pos), ("reduction_pct", red), ("power", cg.power))}
+    m, sd = _batch_stats(cg, settings, plain, tukey=False, fixed=fixed)
+    mt, sdt = _batch_stats(cg, settings, filtered, tukey=True, fixed=fixed)
     n = cg.n_configs
     return dict(
         condition=[cg.condition] * n, device=cg.devices.astype(str).tolist(),
@@ -224,7 +229,7 @@ def summary_values(cg: ConditionGrid, t: TrialResults, settings=None) -> dict[st
         ratio_below_one=np.any((t.transmission_hip < 1.0) | (t.transmission_knee < 1.0), axis=-1))
 
 
-def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool):
+def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool, fixed: dict[int, str] | None = None):
     """(mean, sd) lookup functions over trials (last axis) for ``arrays``, per the settings'
     statistics choices (see :func:`summary_values`); ``tukey`` applies the outlier filter (when
     the settings ask for it) to the torque-limited rows of the 2-D arrays.
@@ -232,7 +237,9 @@ def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool):
     Arrays of one shape are stacked and reduced in one call: every statistic is computed per row
     along the last axis, so each value is the same as from the array on its own
     (tests/calculator/test_calculator.py checks this bit for bit). An array not in ``arrays`` is
-    computed on its own when asked for.
+    computed on its own when asked for. Arrays named in ``fixed`` (id → name: the condition
+    grid's own, settings-independent arrays) are reduced once per statistics choice and kept in
+    ``cg.stats_cache``: the same values (computed the same way, in their own stack) on every call.
     """
     from .study import mean_sd, tukey_filter
 
@@ -248,11 +255,24 @@ def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool):
                 x = np.where(rows, tukey_filter(x), x)
             return mean_sd(x, ddof)
 
+    fixed = fixed or {}
+    mode = ("plain",) if settings is None else (
+        settings.sd_denominator, bool(tukey and settings.outlier_filter == "tukey"))
+    cache: dict[int, tuple] = {}
+    stored = cg.stats_cache
+    todo = [x for x in arrays if id(x) in fixed and (fixed[id(x)], mode) not in stored]
+    if todo:   # the grid's own arrays: one stack, kept for the next call
+        mean, sd = (stat(np.stack([np.asarray(x, float) for x in todo]), True) if len(todo) > 1
+                    else tuple(v[None] for v in stat(np.asarray(todo[0], float), True)))
+        for k, x in enumerate(todo):
+            stored[(fixed[id(x)], mode)] = (mean[k], sd[k])
     groups: dict[tuple, list] = {}
     for x in arrays:
+        if id(x) in fixed:
+            cache[id(x)] = stored[(fixed[id(x)], mode)]
+            continue
         arr = np.asarray(x, float)
         groups.setdefault(arr.shape, []).append((id(x), arr))
-    cache: dict[int, tuple] = {}
     for shape, items in groups.items():
         if len(shape) == 2 and len(items) > 1:
             mean, sd = stat(np.stack([arr for _, arr in items]), True)

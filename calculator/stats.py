@@ -493,7 +493,9 @@ def paired_test(a: np.ndarray, b: np.ndarray) -> PairedTest:
     ANOVA with two levels (F = t²); subjects where either is NaN are left out. Fewer than
     :data:`MIN_SUBJECTS` subjects, or differences without variance (relative to the data's
     scale), give p = NaN and a message instead of a p value."""
-    from scipy import stats as _st
+    # Student's t survival function as scipy.stats.t.sf computes it (its _sf is special.stdtr(df, −t)),
+    # without importing scipy.stats (≈ 1 s of the app's start-up)
+    from scipy.special import stdtr
 
     a, b = np.asarray(a, float), np.asarray(b, float)
     ok = np.isfinite(a) & np.isfinite(b)
@@ -508,7 +510,7 @@ def paired_test(a: np.ndarray, b: np.ndarray) -> PairedTest:
     if not dsd > REL_TOL * scale:
         return PairedTest(n, dm, dsd, nan, nan, NO_VARIANCE)
     t = dm / (dsd / math.sqrt(n))
-    return PairedTest(n, dm, dsd, t, float(2.0 * _st.t.sf(abs(t), n - 1)))
+    return PairedTest(n, dm, dsd, t, float(2.0 * stdtr(n - 1, -abs(t))))
 
 
 def paired_t_test(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

@@ -157,7 +157,8 @@ def read_profiles(db_path: Path | str, source: str, condition: str, device: str,
         return _frame(con, sql, [source, condition, device, label])
 
 
-def verify_checksums(db_path: Path | str) -> list[dict]:
+def verify_checksums(db_path: Path | str, *, memory_limit: str | None = None,
+                     threads: int | None = None) -> list[dict]:
     """Verify the content checksum of every source and of the shared tables (docs/store.md).
 
     One dict per source, one for ``'(shared tables)'`` and one for ``'(views and tables)'`` (the
@@ -165,11 +166,26 @@ def verify_checksums(db_path: Path | str) -> list[dict]:
     'detail'}`` with status 'ok' | 'mismatch' | 'missing' | 'unverifiable' | 'damaged'
     (:func:`exopareto.store.integrity.verify_source`). Anything but 'ok' is *not verified*. Raises :class:`StoreError` when the store
     cannot be opened or its tables cannot be listed.
+
+    ``memory_limit`` (DuckDB's syntax, e.g. ``'500MB'``) and ``threads`` bound what the hashing of
+    every row may use (the app checks in the background: unbounded, DuckDB's buffer pool took
+    10 GB of resident memory and both cores on the 1 N·m grid's 9.5 GB store; bounded to 500 MB
+    and one thread it peaks at ≈ 0.65 GB and is no slower); they are reset afterwards.
     """
     from .integrity import verify_schema_objects, verify_shared, verify_source
 
     con = open_read_only(db_path)
+    limits = []
+    if memory_limit is not None:
+        limits.append(("memory_limit", literal(str(memory_limit))))
+    if threads is not None:
+        limits.append(("threads", str(int(threads))))
     try:
+        # no progress bar on the terminal (DuckDB draws one for a query over 2 s: in the app it
+        # would be written over the screen)
+        con.execute("SET enable_progress_bar = false").fetchall()
+        for name, value in limits:
+            con.execute(f"SET {name} = {value}").fetchall()
         try:
             sources = [r[0] for r in con.execute(
                 "SELECT source FROM simulations UNION SELECT source FROM provenance ORDER BY 1").fetchall()]
@@ -177,6 +193,11 @@ def verify_checksums(db_path: Path | str) -> list[dict]:
             raise StoreError(f"store {db_path} is damaged: DuckDB cannot read it: {_first_line(exc)}") from None
         return [verify_source(con, s) for s in sources] + [verify_shared(con), verify_schema_objects(con)]
     finally:
+        for name, _ in limits:   # the settings are the database instance's, shared by connections
+            try:
+                con.execute(f"RESET {name}").fetchall()
+            except duckdb.Error:
+                pass
         con.close()
 
 

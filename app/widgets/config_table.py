@@ -63,8 +63,10 @@ class ConfigTable(DataTable):
         self.sort_key: str | None = None     # None = the calculator's order
         self.sort_descending = False
         self.designs: dict[str, tuple[str, str] | None] = {"A": None, "B": None}
-        self._keys: list[str] = []          # row keys in display order
-        self._texts: dict[str, list[Spec]] = {}  # cell specs shown per row key
+        self._keys: list[str] = []          # design keys (pins "pin:A", then "device/label") per table row
+        self._texts: dict[str, list[Spec]] = {}  # cell specs shown per table row key
+        self._slot_of: dict[str, str] = {}  # design key "device/label" → its table row key "row:<i>"
+        self._text_cache: dict[Spec, Text] = {}   # one Text per distinct cell spec
         self.filter = "all"                 # table_order.FILTERS
         self.window_rows = PAGE_ROWS        # rows of the display order held (grows on scrolling)
 
@@ -75,8 +77,30 @@ class ConfigTable(DataTable):
     # ---- data -------------------------------------------------------------------------------
     @property
     def shown_frame(self) -> pl.DataFrame | None:
-        """The results in the order shown (what ``e`` exports)."""
+        """The results in the order shown, every row of the filter, not only those held (what
+        ``e`` exports)."""
         return self._shown
+
+    # Rows are positional: the table row "row:<i>" shows the i-th configuration of the display
+    # order (designs A and B: "pin:A", "pin:B"), so an input change that reorders the rows (the
+    # fronts move) updates only the cells whose text changed, never rebuilds the table. The
+    # methods below take a row key "device/label" as well (tests, the app).
+    def _row(self, key):
+        value = getattr(key, "value", key)
+        return self._slot_of.get(value, value)
+
+    def get_cell(self, row_key, column_key):
+        return super().get_cell(self._row(row_key), column_key)
+
+    def get_row(self, row_key):
+        return super().get_row(self._row(row_key))
+
+    def get_row_index(self, row_key) -> int:
+        return super().get_row_index(self._row(row_key))
+
+    def design_keys(self) -> list[str]:
+        """The configuration of every table row, in order: "pin:A"/"pin:B", then "device/label"."""
+        return list(self._keys)
 
     def show_results(self, frame: pl.DataFrame) -> None:
         """Replace the rows with ``frame`` (an ``evaluate`` result), keeping sort and cursor."""
@@ -119,9 +143,16 @@ class ConfigTable(DataTable):
                 columns.append([(t, st, "right") for t, st in zip(texts, dim)])
         return [list(row) for row in zip(*columns)]
 
-    @staticmethod
-    def _text(spec: Spec) -> Text:
-        return Text(spec[0], style=spec[1], justify=spec[2])  # type: ignore[arg-type]
+    _TEXT_CACHE_MAX = 50_000
+
+    def _text(self, spec: Spec) -> Text:
+        """The cell's Text, one per distinct (text, style, justify) (never modified once made)."""
+        t = self._text_cache.get(spec)
+        if t is None:
+            if len(self._text_cache) >= self._TEXT_CACHE_MAX:
+                self._text_cache.clear()
+            t = self._text_cache[spec] = Text(spec[0], style=spec[1], justify=spec[2])  # type: ignore[arg-type]
+        return t
 
     # ---- rendering: a cell cache that survives updates of other cells ------------------------
     # Textual's DataTable keys its rendered-cell cache on one counter that every ``update_cell``
@@ -190,10 +221,11 @@ class ConfigTable(DataTable):
         """Show ``self._frame`` in the current order: designs A and B pinned, then the first
         ``window_rows`` rows of the display order.
 
-        Fast path (the usual case of an input change): when the rows come out in the same order,
-        only the cells whose text or style changed are updated in place (widening a column when
-        needed), with one repaint of the table for all of them; otherwise the rows are rebuilt
-        and the cursor stays on the same configuration.
+        Fast path (the usual case of an input change: same number of rows, same pins): the table
+        rows stay and only the cells whose text or style changed are updated in place (widening
+        a column when needed), with one repaint of the table for all of them, also when the
+        order changed; otherwise the rows are rebuilt. Either way the cursor stays on the same
+        configuration when it is still held.
         """
         if self._frame is None:
             return
@@ -213,20 +245,29 @@ class ConfigTable(DataTable):
         specs = self._specs(data)
         self.fixed_rows = len(pinned)
         self._update_border(window.height, shown.height)
-        if keys == self._keys:
-            self._update_in_place(keys, specs)
-            return
-        cursor_key = None
-        if self.row_count and self.is_valid_row_index(self.cursor_row):
-            cursor_key = self.coordinate_to_cell_key((self.cursor_row, 0)).row_key.value
-        self.clear()
-        self._texts = {}
-        for key, row in zip(keys, specs):
-            self._texts[key] = row
-            self.add_row(*(self._text(sp) for sp in row), key=key)
-        self._keys = keys
-        if cursor_key is not None and cursor_key in self.rows:
-            self.move_cursor(row=self.get_row_index(cursor_key), animate=False)
+        cursor_design = self._cursor_key()
+        table_keys = [k if k.startswith(PIN_PREFIX) else f"row:{i}" for i, k in enumerate(keys)]
+        self._slot_of = {k: t for k, t in zip(keys, table_keys) if not k.startswith(PIN_PREFIX)}
+        if len(keys) == len(self._keys) and keys[:len(pinned)] == self._keys[:len(pinned)]:
+            self._keys = keys
+            self._update_in_place(table_keys, specs)
+        else:
+            self.clear()
+            self._texts = {}
+            for key, row in zip(table_keys, specs):
+                self._texts[key] = row
+                self.add_row(*(self._text(sp) for sp in row), key=key)
+            self._keys = keys
+        if cursor_design is not None and cursor_design in keys:
+            row = keys.index(cursor_design)
+            if row != self.cursor_row:
+                self.move_cursor(row=row, animate=False)
+
+    def _cursor_key(self) -> str | None:
+        """The design key ("pin:A" or "device/label") of the row under the cursor, if any."""
+        if self.row_count and self.is_valid_row_index(self.cursor_row) and self.cursor_row < len(self._keys):
+            return self._keys[self.cursor_row]
+        return None
 
     def _update_border(self, held: int, total: int) -> None:
         """Border subtitle: which rows of how many are held, the filter, the keys to reach more."""
@@ -251,9 +292,11 @@ class ConfigTable(DataTable):
         more = self._shown.slice(start, PAGE_ROWS)
         data = {c: more.get_column(c).to_list() for c in NEEDED if c in more.columns}
         keys = [row_key(d, lab) for d, lab in zip(data["device"], data["label"])]
-        for key, row in zip(keys, self._specs(data)):
-            self._texts[key] = row
-            self.add_row(*(self._text(sp) for sp in row), key=key)
+        for i, (key, row) in enumerate(zip(keys, self._specs(data)), start=len(self._keys)):
+            table_key = f"row:{i}"
+            self._texts[table_key] = row
+            self._slot_of[key] = table_key
+            self.add_row(*(self._text(sp) for sp in row), key=table_key)
         self._keys = self._keys + keys
         self._update_border(min(self.window_rows, self._shown.height), self._shown.height)
         return True
@@ -261,15 +304,27 @@ class ConfigTable(DataTable):
     #: rows from the end of the window at which the cursor or the scroll adds a page
     _EXTEND_MARGIN = 5
 
+    _extend_pending = False
+
+    def _extend_soon(self) -> None:
+        """Add a page after the current event (once, however many moves asked for it)."""
+        if not self._extend_pending and self._shown is not None and self.window_rows < self._shown.height:
+            self._extend_pending = True
+            self.call_later(self._extend_now)
+
+    def _extend_now(self) -> None:
+        self._extend_pending = False
+        self.extend_window()
+
     def watch_cursor_coordinate(self, old, new) -> None:
         super().watch_cursor_coordinate(old, new)
-        if new.row >= self.row_count - self._EXTEND_MARGIN:
-            self.call_later(self.extend_window)
+        if self.row_count and new.row > old.row and new.row >= self.row_count - self._EXTEND_MARGIN:
+            self._extend_soon()
 
     def watch_scroll_y(self, old_value: float, new_value: float) -> None:
         super().watch_scroll_y(old_value, new_value)
-        if new_value > old_value and new_value >= self.max_scroll_y - self._EXTEND_MARGIN:
-            self.call_later(self.extend_window)
+        if self.row_count and new_value > old_value and new_value >= self.max_scroll_y - self._EXTEND_MARGIN:
+            self._extend_soon()
 
     def action_cycle_filter(self) -> None:
         self.set_filter(next_filter(self.filter))
@@ -340,7 +395,9 @@ class ConfigTable(DataTable):
     def cursor_design(self) -> tuple[str, str] | None:
         if not self.row_count:
             return None
-        key = self.coordinate_to_cell_key((self.cursor_row, 0)).row_key.value
+        key = self._cursor_key()
+        if key is None:
+            return None
         if key.startswith(PIN_PREFIX):
             return self.designs.get(key[len(PIN_PREFIX):])
         device, label = key.split("/", 1)

@@ -126,7 +126,7 @@ async def test_sort_by_header_and_keys(synthetic_db):
         # designs A and B stay pinned on top (fixed rows), the sorted list follows
         pinned = [table.coordinate_to_cell_key((i, 0)).row_key.value for i in range(table.fixed_rows)]
         assert pinned == [f"pin:{slot}" for slot, d in table.designs.items() if d is not None]
-        first_key = table.coordinate_to_cell_key((table.fixed_rows, 0)).row_key.value
+        first_key = table.design_keys()[table.fixed_rows]
         top = table.shown_frame.row(0, named=True)
         assert first_key == row_key(top["device"], top["label"])
 
@@ -639,7 +639,8 @@ async def test_table_cells_equal_the_calculator_after_in_place_updates_real_data
             assert main.results.equals(expect, null_equal=True), label
             shown = table.shown_frame
             cells = expected_cells(shown, table.designs)
-            keys = [r.key.value for r in table.ordered_rows]
+            keys = table.design_keys()            # the configuration of each table row, in order
+            assert len(keys) == len(table.ordered_rows), label
             pins = keys[:table.fixed_rows]       # designs A and B pinned on top: copies of their rows
             assert pins == [f"pin:{slot}" for slot, d in table.designs.items() if d is not None], label
             assert keys[table.fixed_rows:] == [row_key(d, lab) for d, lab in zip(shown["device"], shown["label"])], label
