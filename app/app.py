@@ -100,6 +100,13 @@ class MainScreen(MarkRows, DesignKeys, Screen):
     def _check_integrity(self) -> None:
         """Thread: :func:`checksum_warning` of the store; a warning goes to the status line and a
         notification (on the UI thread)."""
+        import os
+        import threading
+
+        try:   # this thread only (Linux: a thread is a task): the screen keeps its priority
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
+        except (AttributeError, OSError):
+            pass
         warning = checksum_warning(self.db_path)
         if warning:
             self.app.call_from_thread(self._integrity_failed, warning)
@@ -118,11 +125,23 @@ class MainScreen(MarkRows, DesignKeys, Screen):
         t1 = time.perf_counter()
         self.table.show_results(self.results)
         t2 = time.perf_counter()
-        self._draw_pareto()
-        self.timing.record(t0, t1, t2, time.perf_counter())
         self.difference = difference_text(self.result, self.view.design_a, self.view.design_b)
         self._update_status()
         self._update_legend()
+        self.timing.record(t0, t1, t2, time.perf_counter())
+        # the Pareto plot (plotext: ~20–40 ms to draw, whatever the number of points) is drawn
+        # after the table's numbers are on screen, once per frame however many inputs came in
+        if not self._pareto_pending:
+            self._pareto_pending = True
+            self.call_after_refresh(self._draw_pending_pareto)
+
+    _pareto_pending = False
+
+    def _draw_pending_pareto(self) -> None:
+        self._pareto_pending = False
+        self._draw_pareto()
+        self.timing.plot_at = time.perf_counter()
+        self.timing.plot_generation = self.timing.generation
 
     def _update_legend(self) -> None:
         if self.results is None:

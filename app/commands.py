@@ -61,6 +61,11 @@ def main_screen_commands(main) -> Iterable[SystemCommand]:
         if col.key != "mark":
             yield SystemCommand(f"Sort by {col.header}", f"Sort the table by {col.value} "
                                 "(again: reverse)", lambda k=col.key: main.table.sort_by(k))
+    from exopareto.app.table_order import FILTERS
+
+    for name, what in FILTERS.items():
+        yield SystemCommand(f"Table filter: {what}", "Which configurations the table shows (v cycles)",
+                            lambda n=name: main.table.set_filter(n))
     for source in main.sources:
         if source != main.grid.source:
             yield SystemCommand(f"Use source {source}", "Load another grid of the store",

@@ -50,12 +50,16 @@ class Timing:
     table_ms: float = 0.0
     plot_ms: float = 0.0
     total_ms: float = 0.0
-    done_at: float = 0.0         # time.perf_counter() when the table and plot were updated
+    done_at: float = 0.0         # time.perf_counter() when the table and status line were updated
     generation: int = 0
+    plot_at: float = 0.0         # time.perf_counter() when the Pareto plot was last drawn (after the table)
+    plot_generation: int = 0     # the update it showed
     history: list[float] = field(default_factory=list)
 
     def record(self, t0: float, t1: float, t2: float, t3: float) -> None:
-        """One update: started t0, evaluated t1, table shown t2, plot drawn t3 (perf_counter s)."""
+        """One update: started t0, evaluated t1, table shown t2, status line and legend t3
+        (perf_counter s); ``plot_ms`` is the status line's and legend's share (the plot is drawn
+        after the next repaint, :attr:`plot_at`)."""
         self.evaluate_ms, self.table_ms, self.plot_ms = (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3
         self.total_ms, self.done_at = (t3 - t0) * 1e3, t3
         self.generation += 1

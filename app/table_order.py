@@ -12,7 +12,7 @@ what comes first matters:
   (ideal) references, then every other configuration in the calculator's order;
 * unsorted, on a grid of at most one page: the calculator's order (device, ideal, limits).
 
-A filter (``f``, :data:`FILTERS`) narrows the rows first: all, the fronts only, the A/B
+A filter (``v``, :data:`FILTERS`) narrows the rows first: all, the fronts only, the A/B
 neighbourhoods only, one device. Everything stays reachable: scroll on (the window grows), sort,
 or filter.
 """
@@ -29,7 +29,7 @@ PAGE_ROWS = 100
 #: Neighbourhood of a design: hip and knee limits each within this many grid steps (distinct
 #: limit values of its device) of the design's, so 5 × 5 configurations around it.
 NEIGHBOUR_STEPS = 2
-#: Filters of key ``f``, in cycling order: name → what the border says.
+#: Filters of key ``v``, in cycling order: name → what the border says.
 FILTERS = {"all": "all configurations", "fronts": "fronts only (★ ◆)",
            "near": "neighbourhoods of A and B only", "mono": "mono-articular only",
            "bi": "bi-articular only"}

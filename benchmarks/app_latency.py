@@ -14,6 +14,8 @@ it measures
     Pareto plot data set),
   - input → on screen [ms]: until the end of the first screen repaint (compositor update,
     headless) after the table was updated, i.e. until the new numbers are on screen;
+  - input → plot shown [ms]: until the end of the repaint after the Pareto plot was redrawn (the
+    app draws it after the table's repaint, so the numbers never wait for the plot);
 
 * peak RSS [MiB]: the process's maximum resident set (``getrusage``), after the changes and after
   the app's background work (the store's integrity check) has finished.
@@ -97,7 +99,10 @@ async def run(db: Path, n: int, size: tuple[int, int], t_start: float) -> dict:
     app = ExoParetoApp(db)
     to_table: list[float] = []
     to_screen: list[float] = []
+    to_plot: list[float] = []
     evaluate: list[float] = []
+    table_ms: list[float] = []
+    plot_ms: list[float] = []
     async with app.run_test(size=size) as pilot:
         while not (isinstance(app.screen, MainScreen) and app.screen.timing.generation > 0):
             if app.problem is not None:
@@ -127,14 +132,25 @@ async def run(db: Path, n: int, size: tuple[int, int], t_start: float) -> dict:
                 await asyncio.sleep(0)
                 if time.perf_counter() - t0 > 10:
                     raise SystemExit(f"no update after setting {field}={text}")
-            done = main.timing.done_at
+            done, new_gen = main.timing.done_at, main.timing.generation
             while not painted or painted[-1] <= done:
                 await asyncio.sleep(0.0005)
             t_screen = next(t for t in painted if t > done)
+            while main.timing.plot_generation < new_gen:     # the plot follows the table
+                await asyncio.sleep(0.0005)
+                if time.perf_counter() - t0 > 10:
+                    raise SystemExit(f"no plot after setting {field}={text}")
+            plot_at = main.timing.plot_at
+            while not painted or painted[-1] <= plot_at:
+                await asyncio.sleep(0.0005)
+            t_plot = next(t for t in painted if t > plot_at)
             await pilot.pause()  # settle completely before the next change
             to_table.append((done - t0) * 1e3)
             to_screen.append((t_screen - t0) * 1e3)
+            to_plot.append((t_plot - t0) * 1e3)
             evaluate.append(main.timing.evaluate_ms)
+            table_ms.append(main.timing.table_ms)
+            plot_ms.append(main.timing.plot_ms)
         # the background work the app started (integrity check) counts towards the peak memory
         t_wait = time.perf_counter()
         await app.workers.wait_for_complete()
@@ -142,7 +158,7 @@ async def run(db: Path, n: int, size: tuple[int, int], t_start: float) -> dict:
         cg = main.grid.condition(main.settings.condition)
         info = {"rows": main.table.row_count, "configurations": cg.n_configs, "trials": cg.n_trials,
                 "source": main.grid.source, "condition": main.settings.condition}
-    return {"open_s": open_s, "to_table_ms": to_table, "to_screen_ms": to_screen, "evaluate_ms": evaluate,
+    return {"open_s": open_s, "to_table_ms": to_table, "to_screen_ms": to_screen, "to_plot_ms": to_plot, "evaluate_ms": evaluate, "table_ms": table_ms, "plot_ms": plot_ms,
             "background_wait_s": background_s, "peak_rss_mib": peak_rss_mib(), **info}
 
 
@@ -172,8 +188,12 @@ def report(db: str, res: dict, n: int, size: tuple[int, int]) -> list[str]:
         f"   target p95 ≤ {TABLE_P95_TARGET_MS:.0f} ms: {_verdict(p95t <= TABLE_P95_TARGET_MS)}",
         f"  input → on screen  p50 {statistics.median(ts):6.1f} ms  p95 {p95s:6.1f} ms  max {max(ts):6.1f} ms"
         f"   target p95 ≤ {SCREEN_P95_TARGET_MS:.0f} ms: {_verdict(p95s <= SCREEN_P95_TARGET_MS)}",
+        f"  input → plot shown p50 {statistics.median(res['to_plot_ms']):6.1f} ms  p95 "
+        f"{percentile(res['to_plot_ms'], 95):6.1f} ms  max {max(res['to_plot_ms']):6.1f} ms   (the Pareto plot, "
+        f"drawn after the table's repaint)",
         f"  evaluate only      p50 {statistics.median(ev):6.1f} ms  p95 {percentile(ev, 95):6.1f} ms  "
-        f"max {max(ev):6.1f} ms   (calculator.chain.run_model)",
+        f"max {max(ev):6.1f} ms   (calculator.chain.run_model; then table update p50 "
+        f"{statistics.median(res['table_ms']):.1f} ms, status line p50 {statistics.median(res['plot_ms']):.1f} ms)",
         f"  peak RSS                             {rss:7.0f} MiB  target ≤ {RSS_TARGET_MIB:.0f} MiB (1.5 GB): "
         f"{_verdict(rss <= RSS_TARGET_MIB)}   (background integrity check done "
         f"{res['background_wait_s']:.1f} s after the last change)",

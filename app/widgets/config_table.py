@@ -12,7 +12,7 @@ Headers take two lines (name over unit), which keeps every column on a 180-colum
 Fine grids (thousands of configurations): the table holds one window of the rows in display order
 (:mod:`exopareto.app.table_order`: sorted, or the fronts and the A/B neighbourhoods first), one
 page (``PAGE_ROWS``) at first and a page more each time the cursor or the scroll reaches its end;
-``f`` cycles a filter (all, fronts, A/B neighbourhoods, one device). So an input change formats
+``v`` cycles a filter (all, fronts, A/B neighbourhoods, one device). So an input change formats
 and updates at most the window's cells, whatever the grid's size; the border says which rows of
 how many are held.
 """
@@ -51,7 +51,7 @@ class ConfigTable(DataTable):
         Binding("b", "pick('B')", "Design B"),
         Binding("s", "cycle_sort", "Sort"),
         Binding("r", "reverse_sort", "Reverse"),
-        Binding("f", "cycle_filter", "Filter"),
+        Binding("v", "cycle_filter", "Filter"),
     ]
     _hold_refresh = False   # True while cells are updated in place (:meth:`_update_in_place`)
     _refresh_held = False   # a refresh was asked for meanwhile
@@ -275,9 +275,9 @@ class ConfigTable(DataTable):
         if self.filter != "all":
             parts.append(f"filter: {FILTERS[self.filter]}")
         if held < total:
-            parts.append(f"rows 1–{held} of {total}: scroll on for more, s sort, f filter")
+            parts.append(f"rows 1–{held} of {total}: scroll on for more, s sort, v filter")
         elif total > PAGE_ROWS or self.filter != "all":
-            parts.append(f"{total} rows · f filter")
+            parts.append(f"{total} rows · v filter")
         text = " · ".join(parts)
         if self.border_subtitle != text:
             self.border_subtitle = text

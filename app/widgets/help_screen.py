@@ -23,6 +23,7 @@ once from the stored grid (`calculator.chain.DesignChain`; the solver is never r
 | `↑` `↓` `PgUp` `PgDn` | move in the table |
 | `a` / `b` | pick the row under the cursor as design **A** / **B** (profile plot, RMSE table) |
 | `s` / `r` | sort by the next column / reverse the order (or click a header) |
+| `v` | table filter: all → fronts only → neighbourhoods of A and B → mono → bi (a fine grid holds 100 rows at a time, a page more when you scroll to the end; unsorted, the fronts and A's and B's neighbourhoods come first) |
 | `t` | profile plot and RMSE: actuator torque → power → muscle-generated moment → joint reaction force |
 | `j` | profile plot and RMSE: hip ↔ knee actuator (reactions: hip → knee → patellofemoral joint) |
 | `p` | Pareto plot: R unp (penalty, regeneration) → R net → raw (no penalty, mean abs power) |

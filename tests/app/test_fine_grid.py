@@ -124,3 +124,134 @@ def test_thinned_keeps_one_point_per_subcell_and_only_real_points():
     idx = [int(np.flatnonzero(x == a)[0]) for a in tx]
     assert idx == sorted(idx)
     assert thinned([1.0], [2.0], xlim, ylim, cells) == ([1.0], [2.0])
+
+
+# --------------------------------------------------------------------------------------------
+# real data: a fine grid of one trial
+
+
+@pytest.fixture(scope="module")
+def fine_real_db(tmp_path_factory, data_dir):
+    """Real data: `solver build-db --limits 30:70:5` on trial 05/1 (noload and loaded): 9 × 9
+    limit pairs + ideal per device, 164 configurations per condition (more than one table page)."""
+    from exopareto.solver.build import build_db
+    from exopareto.solver.grid import parse_limits
+
+    db = tmp_path_factory.mktemp("fine") / "fine.duckdb"
+    build_db(db, data_dir, extra_limits=parse_limits("30:70:5"),
+             trial_filter=lambda t: t.subject_id == "05" and t.trial == 1)
+    return db
+
+
+def test_fast_fronts_and_cached_statistics_equal_the_reference_computation_real_data(fine_real_db):
+    """Real data (fine grid): the fronts by one sort equal the pairwise definition for every
+    front column, and a result computed with the statistics cache filled (second and later
+    evaluations, other settings in between) equals the first evaluation on a freshly loaded grid."""
+    from exopareto.calculator import chain, grid as cgrid, pareto
+    from exopareto.calculator.settings import Settings
+
+    base = Settings.from_preset("study")
+    others = [base.replace(regen_efficiency=0.5), base.replace(motor_mass_kg=0.7),
+              Settings.from_preset("consistent"), base.replace(condition="loaded")]
+    g = cgrid.load_grid(fine_real_db, "exopareto")
+    assert g.condition("noload").n_configs == 164
+    for s in [base] + others:
+        fg = cgrid.load_grid(fine_real_db, "exopareto")
+        assert not fg.condition(s.condition).stats_cache
+        fresh = chain.run_model(fg, s)      # computed with an empty cache
+        for _ in range(2):
+            warm = chain.run_model(g, s)
+            assert warm.frame.equals(fresh.frame, null_equal=True), s
+        v = fresh.summary
+        eligible = ~fresh.grid.is_ideal
+        for col, red, pw, by_device in (("front", v.reduction_unpowered_pct_mean, v.power_regen_w_per_kg_mean, True),
+                                        ("front_raw", v.reduction_pct_mean, v.power_w_per_kg_mean, True),
+                                        ("front_all", v.reduction_unpowered_pct_mean, v.power_regen_w_per_kg_mean, False)):
+            got = getattr(v, col)
+            groups = fresh.grid.devices.astype(str) if by_device else np.zeros(len(got), int)
+            for grp in np.unique(groups):
+                idx = np.flatnonzero(groups == grp)
+                ok = eligible[idx] & np.isfinite(red[idx]) & np.isfinite(pw[idx])
+                ref = ~pareto.dominated_pairwise(red[idx], pw[idx], ok)
+                assert [got[i] for i in idx[ok]] == ref[ok].tolist(), (s, col, grp)
+                assert all(got[i] is None for i in idx[~ok])
+    assert g.condition("noload").stats_cache          # filled by the evaluations above
+
+
+async def test_app_on_a_fine_grid_holds_a_window_fronts_first_real_data(fine_real_db):
+    """Real data (fine grid, 164 configurations): the table holds A, B and one page; the front
+    rows come first, then A's and B's neighbourhoods; scrolling to the end holds one page more;
+    every held cell equals the calculator's result; an input change keeps the rows (updated in
+    place) and shows the new numbers; a sort and the filters reach every row."""
+    from exopareto.app.app import ExoParetoApp, MainScreen
+    from exopareto.app.widgets.config_table import row_key
+    from exopareto.app.widgets.inputs_panel import input_id
+    from exopareto.calculator import chain, grid as cgrid
+
+    app = ExoParetoApp(fine_real_db)
+    async with app.run_test(size=(180, 52)) as pilot:
+        await pilot.pause()
+        await pilot.pause()
+        main = app.screen
+        assert isinstance(main, MainScreen)
+        table = main.table
+        frame = main.results
+        assert frame.height == 164
+        assert table.row_count == table.fixed_rows + PAGE_ROWS
+        keys = table.design_keys()[table.fixed_rows:]
+        n_front = int(table_order.on_front(frame).sum())
+        assert 0 < n_front < PAGE_ROWS
+        front_keys = {row_key(d, lab) for d, lab, f, fa in frame.select("device", "label", "front", "front_all").iter_rows()
+                      if f or fa}
+        assert set(keys[:n_front]) == front_keys
+        near = np.isfinite(neighbour_distance(table.shown_frame, table.designs))
+        assert near[n_front:n_front + int((near & ~table_order.on_front(table.shown_frame)).sum())].all()
+        assert "rows 1–100 of 164" in str(table.border_subtitle)
+
+        def check_cells():
+            expect = chain.evaluate(cgrid.load_grid(fine_real_db, "exopareto"), main.settings)
+            by_key = {row_key(d, lab): i for i, (d, lab) in enumerate(zip(expect["device"], expect["label"]))}
+            for key in table.design_keys()[table.fixed_rows:]:
+                want = expect.row(by_key[key], named=True)
+                got = str(table.get_cell(key, "power_regen"))
+                assert got.split("±")[0] == f"{want['power_regen_w_per_kg_mean']:.2f}", key
+                got = str(table.get_cell(key, "reduction_pen"))
+                assert got.split("±")[0] == f"{want['reduction_unpowered_pct_mean']:.1f}", key
+        check_cells()
+        # an input change: same rows held, numbers updated (in place: the table rows stay)
+        before = [r.key.value for r in table.ordered_rows]
+        gen = main.timing.generation
+        main.query_one(f"#{input_id('regen_efficiency')}").value = "60"
+        await pilot.pause()
+        await pilot.pause()
+        assert main.timing.generation > gen
+        assert [r.key.value for r in table.ordered_rows] == before
+        check_cells()
+        # the Pareto plot: every configuration counted, the dominated ones thinned
+        plot = main.query_one("#pareto")
+        assert plot.n_points == 2 * 81 and 0 < plot.n_drawn <= plot.n_points
+        # scroll to the end of the held rows: one page more
+        table.focus()
+        table.move_cursor(row=table.row_count - 1)
+        await pilot.pause()
+        await pilot.pause()
+        assert table.row_count == table.fixed_rows + 164
+        assert "rows 1–" not in str(table.border_subtitle)
+        check_cells()
+        # sorting orders every configuration; the filters keep theirs
+        table.sort_by("power_regen", descending=True)
+        await pilot.pause()
+        p = table.shown_frame["power_regen_w_per_kg_mean"].drop_nulls().to_list()
+        assert table.shown_frame.height == 164 and p == sorted(p, reverse=True)
+        top = table.shown_frame.row(0, named=True)
+        assert table.design_keys()[table.fixed_rows] == row_key(top["device"], top["label"])
+        table.sort_by(None)
+        table.set_filter("fronts")
+        await pilot.pause()
+        assert table.row_count == table.fixed_rows + n_front
+        table.set_filter("bi")
+        await pilot.pause()
+        assert set(table.shown_frame["device"]) == {"bi"} and table.shown_frame.height == 82
+        await pilot.press("v")     # next filter: all
+        await pilot.pause()
+        assert table.filter == "all" and table.shown_frame.height == 164

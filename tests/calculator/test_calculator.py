@@ -109,6 +109,22 @@ def test_dominance_synthetic_points():
     assert fr == [True, True, False, None, None]
 
 
+def test_dominance_by_sort_equals_the_pairwise_definition():
+    """SYNTHETIC points (random, with ties in power and in reduction, NaNs and ineligible
+    points): pareto.dominated (one sort) equals pareto.dominated_pairwise (the definition)."""
+    from exopareto.calculator import pareto
+
+    rng = np.random.default_rng(7)
+    for n in (0, 1, 2, 5, 50, 400):
+        for trial in range(20):
+            r = np.round(rng.normal(0, 1, n), 1)          # rounded: many ties
+            p = np.round(rng.uniform(0, 2, n), 1)
+            r[rng.random(n) < 0.05] = np.nan
+            p[rng.random(n) < 0.05] = np.nan
+            eligible = rng.random(n) > 0.1
+            assert np.array_equal(pareto.dominated(r, p, eligible), pareto.dominated_pairwise(r, p, eligible)), (n, trial)
+
+
 def test_phases_perry_and_scaling():
     b = phases.phase_boundaries_pct(62.0)
     assert np.allclose(b, phases.PERRY_BOUNDARIES_PCT)
