@@ -184,6 +184,11 @@ def inspect_store(db_path: Path | str, *, deep: bool = False) -> StoreStatus:
     except FileNotFoundError:
         return StoreStatus(sp, "missing")
     except OSError as exc:
+        import errno
+
+        if exc.errno == errno.ENAMETOOLONG:   # no such file can exist: say why, not "cannot be read"
+            return StoreStatus(sp, "bad_name", name_problem(p) or "its file name is longer than this file "
+                               "system allows")
         return StoreStatus(sp, "unreadable", exc.strerror or _first_line(exc))
     if stat.S_ISDIR(info.st_mode):
         return StoreStatus(sp, "directory")

@@ -189,6 +189,17 @@ def test_a_store_name_too_long_for_its_siblings_is_refused_clearly(tmp_path, goo
     assert not p.exists()
 
 
+def test_a_store_name_longer_than_the_file_system_allows_is_a_name_problem_not_a_damaged_file(tmp_path):
+    """A 256-byte name cannot exist (stat: ENAMETOOLONG): the writer said "cannot be read … add
+    --force to … destroy a file of 0 bytes"; it is the name, refused even with --force."""
+    p = tmp_path / ("s" * 249 + ".duckdb")
+    assert store.inspect_store(p).kind == "bad_name"
+    for force in (False, True):
+        with pytest.raises(StoreError, match="file name is 256 bytes") as e:
+            _write(p, force=force)
+        assert "0 bytes" not in str(e.value) and "cannot be read" not in str(e.value)
+
+
 def test_a_file_size_limit_blames_the_new_file_not_the_old_store(tmp_path, good):
     """Issue 23 item 8: under RLIMIT_FSIZE the writer says it could not write the new version
     (naming the store), never that the previous store is damaged; the store is unchanged."""
