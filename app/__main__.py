@@ -3,10 +3,23 @@
 
 from __future__ import annotations
 
-import argparse
-import asyncio
 import sys
-from pathlib import Path
+
+#: Ctrl-C while the program's modules load (before main()): recorded here, main() stops with one
+#: line — Python's default handler printed a KeyboardInterrupt traceback from an import (issue 23).
+_EARLY_SIGINT: list[int] = []
+_EARLY_HANDLER = None
+if __name__ == "__main__" or (sys.argv and sys.argv[0].rsplit("/", 1)[-1] == "exopareto"):
+    import signal as _signal
+
+    def _EARLY_HANDLER(signum, frame):  # noqa: N807, ARG001
+        _EARLY_SIGINT.append(signum)
+
+    _signal.signal(_signal.SIGINT, _EARLY_HANDLER)
+
+import argparse  # noqa: E402 - after the early handler
+import asyncio  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 DESCRIPTION = """\
 exopareto — design calculator for hip–knee exoskeletons (Textual terminal app).
@@ -159,7 +172,7 @@ async def snapshot(app, out: Path, size: tuple[int, int], keys: tuple[str, ...] 
         app.save_screenshot(filename=out.name, path=str(out.parent.resolve()))
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         from exopareto.app.overrides import apply_overrides, check_keys, parse_set
@@ -199,6 +212,25 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if app.problem is None else 1
     app.run()
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The `exopareto` program; Ctrl-C before the app has taken the terminal (while its modules
+    load, ~2 s) is one line and exit 130, not Python's KeyboardInterrupt traceback (issue 23)."""
+    import signal
+
+    if _EARLY_HANDLER is not None and signal.getsignal(signal.SIGINT) is _EARLY_HANDLER:
+        try:
+            signal.signal(signal.SIGINT, signal.default_int_handler)   # Ctrl-C raises again from here
+        except ValueError:   # pragma: no cover - not the main thread
+            pass
+    try:
+        if _EARLY_SIGINT:
+            raise KeyboardInterrupt
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("exopareto: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

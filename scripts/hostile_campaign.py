@@ -422,7 +422,7 @@ EXPECTED_EXIT = {signal.SIGTERM: 143, signal.SIGINT: 130}
 PROMPT_S = 2.0
 #: a signal this early may reach the interpreter before it ran any of our code (the default
 #: action kills it: exit -15, nothing done), s
-EARLY_S = 0.15
+EARLY_S = 0.5
 
 
 def _phase(err: str) -> str:
@@ -437,7 +437,8 @@ def _phase(err: str) -> str:
 
 
 def signal_run(argv, sig: int, delay_s: float, db: Path | None, stats: Stats, target: str,
-               env: dict | None = None) -> Outcome:
+               env: dict | None = None, *, program: list[str] | None = None,
+               expected: tuple[int, ...] | None = None) -> Outcome:
     """Start ``solver ARGV``, send ``sig`` after ``delay_s``, judge what happened; stderr and the
     exit code of every run are kept in the outcome's detail.
 
@@ -446,8 +447,8 @@ def signal_run(argv, sig: int, delay_s: float, db: Path | None, stats: Stats, ta
     version was already in place — a store that passes ``db info --check``. A signal that reached
     a process which had already exited is not counted (nothing to judge)."""
     before = _sha(db) if db is not None else None
-    proc = subprocess.Popen([PY, "-m", "exopareto.cli", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
+    proc = subprocess.Popen([*(program or [PY, "-m", "exopareto.cli"]), *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
     time.sleep(delay_s)
     if proc.poll() is not None:
         out, err = proc.communicate()
@@ -471,7 +472,7 @@ def signal_run(argv, sig: int, delay_s: float, db: Path | None, stats: Stats, ta
     phase = _phase(err + "\n" + out)
     what = f"{signal.Signals(sig).name} after {delay_s:.2f} s ({phase}; exit {rc} in {dt:.2f} s)"
     tail = err.strip()[-400:]
-    expected = EXPECTED_EXIT[sig]
+    expected = expected or (EXPECTED_EXIT[sig],)
     completed = rc == 0 and phase == "after the write"
     ours = str(Path(__file__).resolve().parents[1])
     if delay_s < EARLY_S and rc in (-sig, 1) and f'File "{ours}' not in err and "exopareto" not in out + err.replace(
@@ -487,9 +488,9 @@ def signal_run(argv, sig: int, delay_s: float, db: Path | None, stats: Stats, ta
         o = Outcome("accepted", target, what, "completed as the signal arrived")
     elif dt > PROMPT_S:
         o = Outcome("hang", target, what, f"slow exit: {tail}")
-    elif rc != expected:
-        o = Outcome("silent", target, what, f"expected exit {expected}: {tail!r}")
-    elif not any(w in err for w in ("terminated (", "interrupted")):
+    elif rc not in expected:
+        o = Outcome("silent", target, what, f"expected exit {' or '.join(map(str, expected))}: {tail!r}")
+    elif rc > 0 and not any(w in err for w in ("terminated (", "interrupted")):
         o = Outcome("silent", target, what, f"no termination message: {tail!r}")
     else:
         o = Outcome("refused", target, what, err.strip().splitlines()[-1][:200])
@@ -555,6 +556,15 @@ def cls_signals(good: Path, work: Path, data_dir: Path, stats: Stats, n_builds: 
     for i in range(n_startup):
         signal_run(["db", "info", "--db", str(good), "--check"], signal.SIGTERM, rng.uniform(0.02, 1.5), None, stats,
                    "signals:SIGTERM start-up")
+    # the app's start-up (--snapshot: loads the store, renders the first screen headless, exits):
+    # a reader — SIGTERM keeps its default action (killed, nothing to undo) or 143; Ctrl-C is 130
+    app = [str(Path(PY).with_name("exopareto"))] if Path(PY).with_name("exopareto").exists() else [
+        PY, "-m", "exopareto.app"]
+    for i in range(n_startup):
+        sig = signal.SIGTERM if i % 2 == 0 else signal.SIGINT
+        signal_run(["--db", str(good), "--snapshot", str(work / f"app{i}.svg")], sig, rng.uniform(0.02, 3.0), None,
+                   stats, f"signals:{signal.Signals(sig).name} app start-up", program=app,
+                   expected=(-15, 143) if sig == signal.SIGTERM else (130,))
 
 
 # ----------------------------------------------------------------------------------------- 4 dask

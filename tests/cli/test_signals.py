@@ -273,3 +273,20 @@ def test_importing_the_cli_from_python_code_leaves_the_signal_handlers_alone():
             "assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
+
+
+def test_ctrl_c_while_the_app_loads_is_one_line_and_130(tmp_path):
+    """`exopareto` (the app): Ctrl-C while its modules load (before main()) printed Python's
+    KeyboardInterrupt traceback from an import (campaign); now one line, exit 130, nothing run."""
+    f = tmp_path / "app.py"
+    f.write_text(textwrap.dedent("""
+        import os, signal, sys, time
+        sys.argv = ['exopareto', '--help']           # as the `exopareto` console script
+        import exopareto.app.__main__ as m
+        os.kill(os.getpid(), signal.SIGINT)          # lands before main()
+        time.sleep(0.2)
+        sys.exit(m.main())
+        """))
+    r = subprocess.run([sys.executable, str(f)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 130 and "exopareto: interrupted" in r.stderr and "Traceback" not in r.stderr, r
+    assert "usage:" not in r.stdout   # --help did not run
