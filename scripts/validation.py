@@ -269,6 +269,34 @@ def _rajagopal_section(previous: str | None) -> str:
     return f"{begin}\n{body.rstrip()}\n{end}\n"
 
 
+FORCE_MODEL_MARKS = ("<!-- force-model-grid:begin -->", "<!-- force-model-grid:end -->")
+
+
+def _force_model_section(db: Path, previous: str | None) -> str:
+    """Issue 18: the default grid on MyoLeg's geometry with the Rajagopal model's own (Millard) muscle
+    forces (scripts/force_model_grid.py, cached outside the repository), made in a child process (it
+    needs OpenSim, which cannot share one with PyPI's casadi); without OpenSim the committed block is
+    kept if ``previous`` has it, else the section says how to make it."""
+    begin, end = FORCE_MODEL_MARKS
+    cmd = [sys.executable, str(ROOT / "scripts" / "force_model_grid.py"), "--section", "--db", str(Path(db).resolve())]
+    body = None
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=3600, cwd=ROOT)
+        if proc.returncode == 0 and proc.stdout.strip():
+            body = proc.stdout
+        else:
+            reason = (proc.stderr.strip().splitlines() or ["no output"])[-1][:200]
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        reason = exc.__class__.__name__
+    if body is None and previous and begin in previous and end in previous:
+        return previous[previous.index(begin):previous.index(end) + len(end)] + "\n"
+    if body is None:
+        body = ("## Device power with the Rajagopal model's own muscle forces (issue 18)\n\n"
+                f"Not generated (`{reason}`). Needs the extra [opensim] and "
+                "../shared/datasets/opensim_rajagopal_walk; run `python scripts/force_model_grid.py --section --db STORE`.\n")
+    return f"{begin}\n{body.rstrip()}\n{end}\n"
+
+
 #: Muscle-model variants re-measured for "Device power and the muscle model" (fibre damping only;
 #: the muscle set, tendon and activation dynamics stay the default's).
 DAMPING_VARIANTS = (("no fibre damping (d = 0)", {"fiber_damping": "none"}),
@@ -1014,6 +1042,8 @@ def main() -> int:
     ap.add_argument("--no-frontal", action="store_true",
                     help="skip the frontal-hip section (it re-solves the default grid with up to two other muscle "
                          "sets, ≈ 1 min each)")
+    ap.add_argument("--no-force-model", action="store_true",
+                    help="skip the Millard-force grids (scripts/force_model_grid.py, ≈ 3 min uncached)")
     ap.add_argument("--frontal-compare-db", type=Path, action="append", default=None,
                     help="a store with another muscle set's default grid (sagittal_hk, sagittal_hka or hka_frontal; "
                          "same options) and the reference, for the frontal-hip section (repeatable; else they are built)")
@@ -1233,6 +1263,10 @@ def main() -> int:
     if not args.no_frontal:
         _progress("the frontal hip in the solve (issues 18, 19)")
         w(_frontal_section(args.db, args.frontal_compare_db))
+
+    if not args.no_force_model:
+        _progress("device power with the Rajagopal model's own muscle forces (issue 18)")
+        w(_force_model_section(args.db, args.out.read_text() if args.out.exists() else None))
 
     if not args.no_sensitivity:
         w("## Sensitivity of our results to modelling choices (all 42 trials, full grid per variant)\n")
