@@ -648,8 +648,15 @@ ANKLE_REACTIONS = {("knee", "proximal_distal"): "knee compression", ("patellofem
                    "patellofemoral compression", ("hip", "proximal_distal"): "hip compression"}
 
 
-def _ankle_metrics(db: Path) -> dict:
-    """Item-4 figures of one store (source exopareto, with the reference beside it), per condition."""
+#: Muscle groups of the frontal-hip section's activation table: the issue-19 groups + the hip abductors.
+FRONTAL_GROUPS = {**ANKLE_GROUPS, "gluteus medius/minimus": ("glmed1", "glmed2", "glmed3", "glmin1", "glmin2", "glmin3"),
+                  "tensor fasciae latae": ("tfl",), "adductors": ("addbrev", "addlong", "addmagDist", "addmagIsch",
+                                                                  "addmagMid", "addmagProx")}
+
+
+def _ankle_metrics(db: Path, groups: dict | None = None) -> dict:
+    """Item-4 figures of one store (source exopareto, with the reference beside it), per condition;
+    mean activations per muscle group of ``groups`` (default :data:`ANKLE_GROUPS`)."""
     con = duckdb.connect(str(db), read_only=True)
     out: dict = {"variant": dict(con.execute("SELECT key, value FROM provenance WHERE source='exopareto'").fetchall())
                  .get("model_variant")}
@@ -683,7 +690,7 @@ def _ankle_metrics(db: Path) -> dict:
                            GROUP BY ALL""")
         act = {(r["muscle"], r["device"]): r["act"] for r in acts.iter_rows(named=True)}
         m["activation"] = {}
-        for g, ms in ANKLE_GROUPS.items():
+        for g, ms in (groups or ANKLE_GROUPS).items():
             have = [x for x in ms if (x, "none") in act]
             if have:
                 a0 = float(np.mean([act[(x, "none")] for x in have]))
@@ -909,7 +916,7 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
                 stores[v] = _other_variant_store(v, Path(tmp))
         power = {v: _power_metrics(read_simulations(s, "exopareto", POWER_COLUMNS), load_grid(s, "exopareto"))
                  for v, s in stores.items()}
-        wb = {v: _ankle_metrics(s) for v, s in stores.items()}
+        wb = {v: _ankle_metrics(s, FRONTAL_GROUPS) for v, s in stores.items()}
     ref = _power_metrics(read_simulations(db, "reference", POWER_COLUMNS), load_grid(db, "reference"))
     f = lambda v, d=2: "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{d}f}"  # noqa: E731
     L = ["## The frontal hip in the solve (issues 18 and 19)\n",
@@ -968,6 +975,19 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
             f"within ±{REDUCTION_TOLERANCE:.0%}": "yes" if all(abs(x - 1) <= REDUCTION_TOLERANCE for x in red.values()) else "no",
             "smaller loaded than noload": "yes" if w_["loaded"]["ideal_ours"] < w_["noload"]["ideal_ours"] else "no",
             f"load cost ≥ {LOAD_COST_TARGET_W_PER_KG:g} W/kg (whole-body)": "yes" if w_["load_cost_wb_ours"] >= LOAD_COST_TARGET_W_PER_KG else "no"})
+    rows = []
+    for cond in ("noload", "loaded"):
+        for g in FRONTAL_GROUPS:
+            row = {"condition": cond, "muscles": g}
+            for v in FRONTAL_VARIANTS:
+                a = wb[v][cond]["activation"].get(g)
+                row[f"`{v}`"] = ("not modelled" if a is None
+                                 else f"{a[0]:.3f} → {a[1]:.3f} ({100 * (a[1] - a[0]) / a[0]:+.0f} %)")
+            rows.append(row)
+    L.append("**Mean activation over the cycle, unassisted → ideal mono** (group mean; the reference grid has no "
+             "activations):\n")
+    L.append(_table(rows, list(rows[0].keys())))
+    L.append("")
     L.append("Against the issues' targets (issue 18: ideal mean absolute power within ±15 % of the study's and bi:Ec "
              "paying for itself; issue 19: ideal whole-body reduction within ±15 % of the study's, smaller loaded, "
              "cost of the load ≥ 1 W/kg):\n")
