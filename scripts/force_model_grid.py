@@ -22,7 +22,7 @@ and fibre-velocity normalisation with the Millard forces, so the metabolic figur
 Millard rows are indicative; device powers are exact for the stated muscle model. Needs the extra
 [opensim] (it runs in its own process: OpenSim's libcasadi cannot share one with PyPI's casadi).
 Results are cached in the user cache directory (``exopareto/force_model_grid``) keyed by the model
-file, the variants and :data:`VERSION`.
+file, the variants, :data:`VERSION`, the solver's default options and the solver/data-loader code.
 """
 
 from __future__ import annotations
@@ -51,10 +51,23 @@ def default_model_path() -> Path:
     return ROOT.parent / "shared" / "datasets" / "opensim_rajagopal_walk" / "model" / "Rajagopal2016.osim"
 
 
+def _code_fingerprint() -> bytes:
+    """The sources of the solver and the data loaders (any change of the code recomputes)."""
+    h = hashlib.sha256()
+    for folder in ("solver", "datasets"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            h.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.digest()
+
+
 def _cache_file(model_path: Path) -> Path:
+    """Keyed by the model file, the variants, :data:`VERSION`, the solver's default options and its code."""
     from platformdirs import user_cache_dir
 
-    digest = hashlib.sha256(model_path.read_bytes() + repr((VARIANTS, VERSION)).encode()).hexdigest()[:12]
+    from exopareto.solver.simulate import SolverOptions
+
+    digest = hashlib.sha256(model_path.read_bytes() + repr((VARIANTS, VERSION, SolverOptions().to_dict())).encode()
+                            + _code_fingerprint()).hexdigest()[:12]
     return Path(user_cache_dir("exopareto", appauthor=False)) / "force_model_grid" / f"{digest}.json"
 
 
