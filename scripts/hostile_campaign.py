@@ -784,6 +784,11 @@ def _kill_scheduler(sched, workers, addr):
     sched.kill()
 
 
+def _stop_scheduler(sched, workers, addr):
+    """The scheduler's process is stopped: its socket stays open, nothing answers (SIGKILLed at the end)."""
+    os.kill(sched.pid, signal.SIGSTOP)
+
+
 def dask_killed(good: Path, work: Path, data_dir: Path, stats: Stats) -> None:
     """Killed workers and schedulers mid-build (SIGKILL, after the first work unit finished)."""
     dask_scenario("the only worker killed (SIGKILL), none left", good, work, data_dir, stats, 1, _kill_worker(0),
@@ -795,6 +800,8 @@ def dask_killed(good: Path, work: Path, data_dir: Path, stats: Stats) -> None:
     dask_scenario("a nanny's worker killed (the nanny restarts it)", good, work, data_dir, stats, 1,
                   _kill_worker(0, under_nanny=True), nanny=True, expect="complete")
     dask_scenario("the scheduler killed (SIGKILL)", good, work, data_dir, stats, 1, _kill_scheduler, expect="refuse")
+    dask_scenario("the scheduler stops answering (SIGSTOP)", good, work, data_dir, stats, 1, _stop_scheduler,
+                  expect="refuse")
     dask_scenario("a cluster without any worker", good, work, data_dir, stats, 0, lambda *a: None, expect="refuse",
                   at_start=True)
 

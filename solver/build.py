@@ -614,7 +614,7 @@ def run_units_dask(trials: list[Trial], configs: list[Configuration], options: S
     own = not isinstance(scheduler, Client)
     client = cluster.connect_client(scheduler) if own else scheduler
     try:
-        nthreads = sum(client.nthreads().values()) or 1
+        nthreads = cluster.nthreads(client, scheduler) or 1
         window = max(1, window or max(4, 2 * nthreads))
         # each trial is the argument of a task that returns it (not scattered data): the scheduler
         # keeps the task, so a trial held only by a worker that dies is recomputed on another one

@@ -149,6 +149,20 @@ def connect_client(address, timeout_s: float = CONNECT_TIMEOUT_S):
                            f"({type(exc).__name__}: {_first_line(exc)})") from None
 
 
+def nthreads(client, address) -> int:
+    """The cluster's worker threads, asked with a deadline: a scheduler that stops answering
+    (stopped, a dead link) blocked ``client.nthreads()`` for ever (measured: SIGSTOP of the
+    scheduler mid-build, no exit in 135 s). :class:`ClusterError` when it does not answer."""
+    try:
+        return sum(client.nthreads(callback_timeout=CONNECT_TIMEOUT_S).values())
+    except (TimeoutError, asyncio.TimeoutError):
+        raise ClusterError(f"Dask cluster {address}: the scheduler stopped answering (no reply within "
+                           f"{CONNECT_TIMEOUT_S:.0f} s); nothing was written") from None
+    except Exception as exc:  # noqa: BLE001
+        raise ClusterError(f"Dask cluster {address}: lost the scheduler ({type(exc).__name__}: "
+                           f"{_first_line(exc)}); nothing was written") from None
+
+
 def wait_any(client, futures, address) -> set:
     """The futures of ``futures`` that are done (at least one); :class:`ClusterError` when the
     cluster lost its scheduler or has had no worker for :data:`NO_WORKERS_S`."""
@@ -168,11 +182,7 @@ def wait_any(client, futures, address) -> set:
             why = "lost the scheduler" if lost else "the cluster dropped the work"
             raise ClusterError(f"Dask cluster {address}: {why} ({type(exc).__name__}: {_first_line(exc).rstrip(':')}); "
                                "nothing was written") from None
-        try:
-            n = sum(client.nthreads().values())
-        except Exception as exc:  # noqa: BLE001
-            raise ClusterError(f"Dask cluster {address}: lost the scheduler ({type(exc).__name__}: "
-                               f"{_first_line(exc)})") from None
+        n = nthreads(client, address)
         if n:
             no_workers_since = None
         else:

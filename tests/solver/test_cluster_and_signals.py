@@ -84,7 +84,7 @@ def test_a_real_scheduler_passes_the_probe():
 class _NoWorkers:
     """A client whose cluster has no worker (as after its only worker was killed)."""
 
-    def nthreads(self):
+    def nthreads(self, callback_timeout=None):
         return {}
 
 

@@ -91,3 +91,28 @@ def test_distributeds_own_error_records_lose_their_tracebacks(capsys):
         parent.removeHandler(handler)
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.strip().splitlines() == ["reconnecting failed"], err
+
+
+@pytest.mark.slow
+def test_a_scheduler_that_stops_answering_mid_build_is_one_line_not_a_hang(good, tmp_path, data_dir):
+    """SIGSTOP of the scheduler mid-build: its socket stays open and nothing answers (before the
+    deadline on ``client.nthreads`` the build hung > 135 s holding the writer lock)."""
+    o, st = _scenario(good, tmp_path, data_dir, 1, hc._stop_scheduler, expect="refuse")
+    assert o.kind == "refused" and "stopped answering" in o.detail, o
+    assert float(o.mutation.split()[2]) < 2 * cluster.CONNECT_TIMEOUT_S + 10, o
+    assert st.findings() == [], st.findings()
+
+
+def test_asking_a_silent_scheduler_for_its_threads_has_a_deadline():
+    """cluster.nthreads passes a deadline to distributed and turns its expiry into one line (a fake
+    client standing for a scheduler that never answers)."""
+    asked = []
+
+    class Silent:
+        def nthreads(self, callback_timeout=None):
+            asked.append(callback_timeout)
+            raise TimeoutError()
+
+    with pytest.raises(ClusterError, match="stopped answering .no reply within 10 s"):
+        cluster.nthreads(Silent(), "tcp://x:1")
+    assert asked == [cluster.CONNECT_TIMEOUT_S]
