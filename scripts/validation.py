@@ -841,8 +841,24 @@ def _ankle_section(db: Path, compare_db: Path | None = None) -> str:
     return "\n".join(L)
 
 
-#: The muscle sets compared in "The frontal hip in the solve": sagittal hip–knee, + ankle, + frontal hip.
+#: The muscle sets compared in "The frontal hip in the solve": sagittal hip–knee, + ankle, + frontal hip;
+#: and, where OpenSim and the Rajagopal model are available, + frontal hip with the Rajagopal model's own
+#: muscle forces (solver.model.RajagopalForces).
 FRONTAL_VARIANTS = ("sagittal_hk", "sagittal_hka", "hka_frontal")
+FRONTAL_OPTIONAL = "hka_frontal_rajagopal"
+
+
+def _frontal_variants() -> tuple[str, ...]:
+    """:data:`FRONTAL_VARIANTS`, + :data:`FRONTAL_OPTIONAL` when OpenSim and its model file are here."""
+    import importlib.util
+
+    from exopareto.solver.model import rajagopal_osim_path
+
+    try:
+        rajagopal_osim_path()
+    except ValueError:                 # DataError: the model file is not there
+        return FRONTAL_VARIANTS
+    return FRONTAL_VARIANTS + ((FRONTAL_OPTIONAL,) if importlib.util.find_spec("opensim") else ())
 #: Issue 19's targets: ideal whole-body reduction within this fraction of the study's; load cost ≥ this (W/kg).
 REDUCTION_TOLERANCE = 0.15
 LOAD_COST_TARGET_W_PER_KG = 1.0
@@ -904,9 +920,10 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
         if {k: x for k, x in o.items() if k != "variant"} != {k: x for k, x in own_opts.items() if k != "variant"}:
             raise SystemExit(f"error: --frontal-compare-db {c} was solved with other options than {db}")
         given[v] = c
+    variants = _frontal_variants()
     with tempfile.TemporaryDirectory() as tmp:
         stores = {}
-        for v in FRONTAL_VARIANTS:
+        for v in variants:
             if v == own_variant:
                 stores[v] = db
             elif v in given:
@@ -923,7 +940,8 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
          "The default grid (42 trials × 53 configurations, every other option the store's) solved with three muscle "
          "sets: `sagittal_hk` (29 hip/knee muscles, hip flexion + knee), `sagittal_hka` (40 muscles, + ankle) and "
          "`hka_frontal` (the same 40 muscles, + hip adduction and rotation balanced: the abductors must carry the "
-         "stance abduction moment; docs/model.md). Ankle and frontal hip are estimated (docs/reactions.md "
+         "stance abduction moment; docs/model.md) — and, where OpenSim is installed, `hka_frontal_rajagopal` (the same "
+         "with the Rajagopal 2016 model's own Millard muscle forces at MyoLeg's lengths, docs/model.md). Ankle and frontal hip are estimated (docs/reactions.md "
          "\"Ankle estimate\", docs/model.md \"Frontal-hip estimate\"). Reference = the study's CMC grid. Means over "
          "trials; MAF from `solver reproduce --preset study`; powers W/kg of body mass, both legs; whole-body % as in "
          "\"The ankle in the solve\" (`hka_frontal` lacks no leg coordinate: its whole-body rate is its modelled rate "
@@ -937,7 +955,7 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
         ("w", "u", "unassisted, modelled muscles + basal, W/kg"), ("w", "uw", "unassisted, whole-body, W/kg"),
         ("w", "ideal_ours", "ideal mono reduction, whole-body %"), ("w", "saving_ours", "ideal mono saving, W/kg"),
         ("w", "mono_minus_bi_ours", "mono − bi reduction at equal limits, points")]
-    ref_wb = wb[FRONTAL_VARIANTS[0]]
+    ref_wb = wb[variants[0]]
     ref_key = {"u": "ref", "uw": "ref", "ideal_ours": "ideal_ref", "saving_ours": "saving_ref",
                "mono_minus_bi_ours": "mono_minus_bi_ref"}
     rows = []
@@ -945,7 +963,7 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
         for cond in ("noload", "loaded"):
             r = ref[cond].get(key) if kind == "p" else ref_wb[cond].get(ref_key[key])
             row = {"quantity": label, "condition": cond, "reference (CMC)": f(r)}
-            for v in FRONTAL_VARIANTS:
+            for v in variants:
                 row[f"`{v}`"] = f(power[v][cond].get(key) if kind == "p" else wb[v][cond].get(key))
             rows.append(row)
     L.append(_table(rows, list(rows[0].keys())))
@@ -955,13 +973,13 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
                           ("cost of the load, whole-body, W/kg", "load_cost_wb", 2),
                           ("ideal assisted loaded vs unassisted noload, whole-body %", "assisted_loaded_vs_noload", 1)):
         row = {"figure": label, "reference (CMC)": f(ref_wb[f"{key}_ref"], d)}
-        for v in FRONTAL_VARIANTS:
+        for v in variants:
             row[f"`{v}`"] = f(wb[v][f"{key}_ours"], d)
         rows.append(row)
     L.append(_table(rows, list(rows[0].keys())))
     L.append("")
     checks = []
-    for v in FRONTAL_VARIANTS:
+    for v in variants:
         p, w_ = power[v], wb[v]
         ratios = {f"{c} {dev}": p[c][f"{dev} abs"] / ref[c][f"{dev} abs"] for c in ("noload", "loaded")
                   for dev in ("mono", "bi")}
@@ -979,7 +997,7 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
     for cond in ("noload", "loaded"):
         for g in FRONTAL_GROUPS:
             row = {"condition": cond, "muscles": g}
-            for v in FRONTAL_VARIANTS:
+            for v in variants:
                 a = wb[v][cond]["activation"].get(g)
                 row[f"`{v}`"] = ("not modelled" if a is None
                                  else f"{a[0]:.3f} → {a[1]:.3f} ({100 * (a[1] - a[0]) / a[0]:+.0f} %)")
@@ -1039,7 +1057,18 @@ def _frontal_section(db: Path, compare_dbs: list[Path] | None = None) -> str:
         f"{'smaller' if wf['loaded']['ideal_ours'] < wf['noload']['ideal_ours'] else 'not smaller'} loaded than noload, "
         f"the loaded W/kg saving {f(wk['loaded']['saving_ours'])} → {f(wf['loaded']['saving_ours'])} (study "
         f"{f(wf['loaded']['saving_ref'])}); the cost of the load is {f(wf['load_cost_wb_ours'])} W/kg whole-body "
-        f"(`sagittal_hk` {f(wk['load_cost_wb_ours'])}, study {f(wf['load_cost_wb_ref'])}).\n")
+        f"(`sagittal_hk` {f(wk['load_cost_wb_ours'])}, study {f(wf['load_cost_wb_ref'])}).")
+    if FRONTAL_OPTIONAL in power:
+        pr, wr = power[FRONTAL_OPTIONAL], wb[FRONTAL_OPTIONAL]
+        L[-1] += (
+            f" With the Rajagopal model's own muscle forces on the same geometry (`{FRONTAL_OPTIONAL}`) the ideal mean "
+            f"abs P becomes mono {f(pr['noload']['mono abs'])} / bi {f(pr['noload']['bi abs'])} W/kg noload and "
+            f"{f(pr['loaded']['mono abs'])} / {f(pr['loaded']['bi abs'])} loaded (study {f(ref['noload']['mono abs'])} / "
+            f"{f(ref['noload']['bi abs'])} and {f(ref['loaded']['mono abs'])} / {f(ref['loaded']['bi abs'])}), but its "
+            f"ideal W/kg saving {f(wr['noload']['saving_ours'])} / {f(wr['loaded']['saving_ours'])} (study "
+            f"{f(wr['noload']['saving_ref'])} / {f(wr['loaded']['saving_ref'])}) makes the whole-body reduction "
+            f"{f(wr['noload']['ideal_ours'], 1)} / {f(wr['loaded']['ideal_ours'], 1)} %.")
+    L[-1] += "\n"
     return "\n".join(L)
 
 

@@ -90,6 +90,9 @@ class Variant:
     allow_ankle_crossing: tuple[str, ...] = ()
     #: the coordinates whose moments the solve balances (:data:`DOFS` or :data:`DOFS_ANKLE`)
     dofs: tuple[str, ...] = DOFS
+    #: the muscle force model: 'mujoco' (MyoLeg's MuJoCo muscles) or 'rajagopal2016' (the Rajagopal
+    #: 2016 model's Millard rigid-tendon forces at MyoLeg's musculotendon lengths; :class:`RajagopalForces`)
+    force_model: str = "mujoco"
 
     @property
     def has_ankle(self) -> bool:
@@ -148,7 +151,89 @@ VARIANTS: dict[str, Variant] = {
         allow_ankle_crossing=_GASTROCNEMII + _ANKLE_ONLY,
         dofs=DOFS_FRONTAL,
     ),
+    "hka_frontal_rajagopal": Variant(
+        name="hka_frontal_rajagopal",
+        description=(
+            "hka_frontal (40 muscles; hip flexion, knee, ankle, hip adduction and rotation balanced) with the "
+            "Rajagopal 2016 model's own muscle forces instead of MuJoCo's: each muscle's rigid-tendon Millard "
+            "active force–length, force–velocity and passive curves, F0, optimal fibre length, tendon slack length "
+            "and pennation, read from Rajagopal2016.osim (needs the extra [opensim]; $EXOPARETO_RAJAGOPAL_OSIM or "
+            "../opensim_rajagopal_walk/model/ beside the data folder), evaluated at MyoLeg's musculotendon lengths "
+            "and velocities. Static mode only."),
+        muscles=_HIP_ONLY + _HIP_AND_KNEE + _KNEE_ONLY + _GASTROCNEMII + _ANKLE_ONLY,
+        allow_ankle_crossing=_GASTROCNEMII + _ANKLE_ONLY,
+        dofs=DOFS_FRONTAL,
+        force_model="rajagopal2016",
+    ),
 }
+
+
+#: Where the Rajagopal 2016 model is looked for beside the study data folder (the shared datasets).
+RAJAGOPAL_OSIM_BESIDE_DATA = Path("opensim_rajagopal_walk/model/Rajagopal2016.osim")
+
+
+def rajagopal_osim_path() -> Path:
+    """The generic Rajagopal et al. (2016) model (opensim-models ``Models/Rajagopal/Rajagopal2016.osim``, the
+    model MyoLeg was converted from): ``$EXOPARETO_RAJAGOPAL_OSIM`` if set, else
+    :data:`RAJAGOPAL_OSIM_BESIDE_DATA` beside the default data folder."""
+    env = os.environ.get("EXOPARETO_RAJAGOPAL_OSIM")
+    if env:
+        path = Path(env).expanduser()
+    else:
+        from exopareto.datasets.paths import default_data_dir
+
+        path = Path(default_data_dir()).expanduser().absolute().parent / RAJAGOPAL_OSIM_BESIDE_DATA
+    if not path.is_file():
+        raise DataError(f"Rajagopal 2016 model not found: {path} (set $EXOPARETO_RAJAGOPAL_OSIM to Rajagopal2016.osim)",
+                        file=str(path))
+    return path
+
+
+class RajagopalForces:
+    """The Rajagopal 2016 model's rigid-tendon Millard muscle forces for MyoLeg's right-leg muscles.
+
+    MyoLeg's musculotendon lengths equal the .osim model's (median difference 0 mm, ≤ 9.3 mm for the knee
+    flexors at 63° knee flexion, where MuJoCo's knee coupling polynomial stands in for OpenSim's spline;
+    tests/solver/test_frontal_hip.py), so each muscle's fibre state follows from MyoLeg's length L and
+    lengthening velocity v as in :meth:`exopareto.solver.opensim_model.OpenSimModel._forces`: fibre length
+    l_m = √((L − l_ts)² + h²), h = l_opt sin α_opt, and the model's own active force–length,
+    force–velocity and passive curves, F0 and v_max, projected on the tendon by the real pennation angle
+    cos α = (L − l_ts)/l_m. Fibre damping is left to the solver (its ``fiber_damping`` option, with these
+    F0 and v_max). Needs OpenSim (the extra [opensim]).
+    """
+
+    def __init__(self, muscles: tuple[str, ...], path: str | os.PathLike | None = None):
+        from .opensim_model import OpenSimModel
+
+        self.path = Path(path) if path is not None else rajagopal_osim_path()
+        # the physical pennation projection (the muscle's forward dynamics, what CMC integrates), not OpenSim
+        # SO's normalised-length quirk (opensim_model.PENNATION_MODES)
+        self.osim = OpenSimModel(self.path, actuated=("hip_flexion_r", "knee_angle_r"), passive=True, damping=False,
+                                 pennation="physical")
+        names = list(self.osim.muscles)
+        missing = [m for m in muscles if m + _RIGHT not in names]
+        if missing:
+            raise DataError(f"muscles {missing} not in the model", file=str(self.path))
+        self.index = np.array([names.index(m + _RIGHT) for m in muscles])
+        i = self.index
+        self.max_isometric_force_n = np.asarray(self.osim.max_isometric_force_n, float)[i]
+        self.optimal_fiber_length_m = np.asarray(self.osim.optimal_fiber_length_m, float)[i]
+        self.tendon_slack_length_m = np.asarray(self.osim.tendon_slack_length_m, float)[i]
+        self.vmax_l0_per_s = np.asarray(self.osim.max_contraction_velocity_l0_s, float)[i]
+        self._rest = np.asarray(self.osim.tendon_slack_length_m, float) + np.asarray(self.osim.optimal_fiber_length_m, float)
+
+    def state(self, length_m: np.ndarray, velocity_m_s: np.ndarray):
+        """The model's rigid-tendon state and forces (``OpenSimGeometry``, arrays (n, m)) at MyoLeg's lengths
+        (m) and lengthening velocities (m/s), (n, m)."""
+        n = length_m.shape[0]
+        length = np.tile(self._rest, (n, 1))           # the model's other muscles at rest (not used)
+        velocity = np.zeros_like(length)
+        length[:, self.index], velocity[:, self.index] = length_m, velocity_m_s
+        g = self.osim._forces(length, velocity, np.zeros((n, length.shape[1], 1)))
+        i = self.index
+        return {"active_force_n": g.active_force_n[:, i], "passive_force_n": g.passive_force_n[:, i],
+                "norm_fiber_length": g.norm_fiber_length[:, i],
+                "active_force_length_multiplier": g.active_force_length_multiplier[:, i]}
 
 
 @dataclass(frozen=True)
@@ -559,6 +644,15 @@ class MuscleModel:
         self.fvmax = self.gainprm[:, 8].copy()
         self.lmin = self.gainprm[:, 4].copy()
         self.lmax = self.gainprm[:, 5].copy()
+        self._rajagopal = None
+        if self.spec.force_model == "rajagopal2016":
+            # the Rajagopal model's F0, l_opt and v_max replace MuJoCo's everywhere (forces, damping, metabolics)
+            self._rajagopal = RajagopalForces(self.muscles)
+            self.max_isometric_force_n = self._rajagopal.max_isometric_force_n.copy()
+            self.optimal_fiber_length_m = self._rajagopal.optimal_fiber_length_m.copy()
+            self.vmax_l0_per_s = self._rajagopal.vmax_l0_per_s.copy()
+        elif self.spec.force_model != "mujoco":
+            raise ValueError(f"variant {variant}: unknown force model {self.spec.force_model!r}")
         self._actadr = m.actuator_actadr[ids].copy()
         if np.any(self._actadr < 0):
             raise RuntimeError("expected stateful muscle actuators (actadr ≥ 0)")
@@ -851,12 +945,18 @@ class MuscleModel:
             velocity = velocity + dldq[:, :, 3] * frontal_speed[:, 0, None] + dldq[:, :, 4] * frontal_speed[:, 1, None]
         forces = self.muscle_forces(length, velocity, isometric=isometric)
         active, passive = forces[0], forces[1]
+        if self._rajagopal is not None:
+            # the Millard fibre length; the velocity stays the musculotendon's (rigid tendon), in l_opt/s
+            norm_length = self._rajagopal.state(length, velocity)["norm_fiber_length"]
+            norm_velocity = velocity / self.optimal_fiber_length_m
+        else:
+            norm_length, norm_velocity = self.normalized_length(length), velocity / self.l0_m
         geo = MuscleGeometry(
             length_m=length,
             velocity_m_s=velocity,
             moment_arm_m=-dldq,
-            norm_fiber_length=self.normalized_length(length),
-            norm_fiber_velocity=velocity / self.l0_m,
+            norm_fiber_length=norm_length,
+            norm_fiber_velocity=norm_velocity,
             active_force_n=active,
             passive_force_n=passive,
         )
@@ -998,6 +1098,14 @@ class MuscleModel:
         if length.ndim != 2 or length.shape[1] != nm or velocity.shape != length.shape:
             raise ValueError(f"length_m and velocity_m_s must both have shape (n, {nm}), got "
                              f"{length.shape} and {velocity.shape}")
+        if self._rajagopal is not None:
+            # the Rajagopal model's Millard muscles; the isometric output is F0·f_L (the metabolic probe's
+            # f_L = Millard's active force–length multiplier)
+            st = self._rajagopal.state(length, velocity)
+            active, passive = np.maximum(st["active_force_n"], 0.0), np.maximum(st["passive_force_n"], 0.0)
+            if isometric:
+                return active, passive, self.max_isometric_force_n[None] * st["active_force_length_multiplier"]
+            return active, passive
         m, d, ids, actadr = self.mj_model, self._data, self.actuator_ids, self._actadr
         n = length.shape[0]
         total = np.empty((n, nm))

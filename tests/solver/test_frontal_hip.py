@@ -279,3 +279,64 @@ def test_frontal_moment_arms_match_opensim_rajagopal(walk):
                 np.testing.assert_allclose(ours, ref[mu], atol=4e-3, err_msg=mu)
                 big = np.abs(np.asarray(ref[mu])) > 5e-3
                 assert np.all(np.sign(ours[big]) == np.sign(np.asarray(ref[mu])[big])), mu
+
+
+_RAJAGOPAL_FORCES = r"""
+import json, sys
+import numpy as np
+from exopareto.solver.model import RajagopalForces, get_model
+from exopareto.datasets.bonab2021 import load_trials
+from exopareto.solver import devices
+from exopareto.solver.grid import configuration
+from exopareto.solver.simulate import SolverOptions, simulate_trial
+import opensim as osim
+m = osim.Model(sys.argv[1])
+names = ("glmed1", "vaslat", "soleus", "iliacus", "semimem")
+pub = {n: (m.getMuscles().get(n + "_r").getMaxIsometricForce(), m.getMuscles().get(n + "_r").getOptimalFiberLength(),
+           m.getMuscles().get(n + "_r").getTendonSlackLength(), m.getMuscles().get(n + "_r").getPennationAngleAtOptimalFiberLength())
+       for n in names}
+rf = RajagopalForces(names, sys.argv[1])
+f0, lopt, lts, alpha = (np.array([pub[n][i] for n in names]) for i in range(4))
+at_opt = rf.state((lts + lopt * np.cos(alpha))[None], np.zeros((1, len(names))))
+longer = rf.state((lts + 1.3 * lopt * np.cos(alpha))[None], np.zeros((1, len(names))))
+model = get_model("hka_frontal_rajagopal")
+(t,) = load_trials(sys.argv[2], n_frames=200, keys=[("11", 1, "noload")])
+cfgs = [configuration("none"), configuration("mono"), configuration("bi", 40, 30)]
+res = simulate_trial(t, cfgs, SolverOptions(variant="hka_frontal_rajagopal"))
+dq = np.zeros_like(res.muscle_moment_nm)
+for i, c in enumerate(cfgs):
+    if c.device != "none":
+        dq[i, :, :2] = res.torque_nm[i] @ devices.actuator_jacobian(c.device)
+resid = res.muscle_moment_nm + res.reserve_nm + dq - res.joint_moment_nm[None]
+print("RESULT " + json.dumps({
+    "active_at_opt": at_opt["active_force_n"][0].tolist(), "expected": (f0 * np.cos(alpha)).tolist(),
+    "passive_at_opt": at_opt["passive_force_n"][0].tolist(), "passive_longer": longer["passive_force_n"][0].tolist(),
+    "f0_model": [float(model.max_isometric_force_n[list(model.muscles).index(n)]) for n in names], "f0_pub": f0.tolist(),
+    "residual": float(np.abs(resid).max()), "status": [s["status"] for s in res.scalars],
+    "mono_knee_abs": res.scalars[1]["knee_abs_power_w_per_kg"],
+    "mono_knee_abs_mujoco": simulate_trial(t, cfgs, SolverOptions(variant="hka_frontal")).scalars[1]["knee_abs_power_w_per_kg"]}))
+"""
+
+
+def test_rajagopal_force_model_variant(walk, data_dir):
+    """hka_frontal_rajagopal: the Rajagopal 2016 model's Millard muscles at MyoLeg's lengths. Hand check
+    from the model file's own parameters: with the fibre at its optimal length and at rest the active
+    force along the tendon is F0·cos α_opt (f_L(1) = f_V(0) = 1) and the passive force ≈ 0, rising when
+    the fibre is 30 % longer; the variant uses the model's F0; on a real trial every coordinate balances
+    to 1e-6 N·m; the knee device's power differs from the MuJoCo-force variant's (the force model is what
+    moves it, docs/validation.md). OpenSim runs in its own process (its libcasadi vs PyPI's casadi)."""
+    if importlib.util.find_spec("opensim") is None:
+        pytest.skip("OpenSim's Python package is not installed")
+    osim_file = walk / "model/Rajagopal2016.osim"
+    run = subprocess.run([sys.executable, "-c", _RAJAGOPAL_FORCES, str(osim_file), str(data_dir)],
+                         capture_output=True, text=True, timeout=900,
+                         env={**__import__("os").environ, "EXOPARETO_RAJAGOPAL_OSIM": str(osim_file)})
+    line = next((ln for ln in run.stdout.splitlines() if ln.startswith("RESULT ")), None)
+    assert line is not None, run.stderr[-3000:]
+    r = json.loads(line[len("RESULT "):])
+    np.testing.assert_allclose(r["active_at_opt"], r["expected"], rtol=1e-6)
+    assert max(r["passive_at_opt"]) < 0.01 * max(r["expected"])
+    assert all(p > 0.01 * e for p, e in zip(r["passive_longer"], r["expected"]))
+    np.testing.assert_allclose(r["f0_model"], r["f0_pub"], rtol=1e-12)
+    assert r["residual"] < 1e-6 and set(r["status"]) == {"ok"}
+    assert abs(r["mono_knee_abs"] - r["mono_knee_abs_mujoco"]) > 0.1

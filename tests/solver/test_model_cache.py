@@ -105,6 +105,11 @@ def test_dropping_textures_changes_nothing_physical(tmp_path, monkeypatch):
         assert mujoco.mj_name2id(full, obj, n) == mujoco.mj_name2id(lean, obj, n) >= 0
 
 
+#: The variants whose forces are MuJoCo's (hka_frontal_rajagopal's come from OpenSim: its geometry is
+#: hka_frontal's, checked here through that variant).
+MUJOCO_VARIANTS = [v for v, spec in model_mod.VARIANTS.items() if spec.force_model == "mujoco"]
+
+
 def test_keeping_only_the_variants_muscles_changes_no_geometry(data_dir, tmp_path, monkeypatch):
     """The cached model holds only the muscles the variants use (with their tendons and path
     sites): on a real trial every kept muscle's length, moment arms, forces, isometric forces and
@@ -137,13 +142,13 @@ def test_keeping_only_the_variants_muscles_changes_no_geometry(data_dir, tmp_pat
         out = {}
         for name, mj in (("full", full), ("lean", lean)):
             model_mod.load_myolegs = lambda use_cache=None, _m=mj: (_m, "cache")
-            for variant in model_mod.VARIANTS:
+            for variant in MUJOCO_VARIANTS:
                 # the variant's own inputs (ankle, frontal hip: estimated where the data has none)
                 kw = _ankle_kwargs(trial_for_variant(t, variant), variant)
                 out[name, variant] = model_mod.MuscleModel(variant).geometry_and_paths(*args, **kw)
     finally:
         model_mod.load_myolegs = real_load
-    for variant in model_mod.VARIANTS:
+    for variant in MUJOCO_VARIANTS:
         (g1, p1, i1), (g2, p2, i2) = out["full", variant], out["lean", variant]
         for f in ("length_m", "moment_arm_m", "active_force_n", "passive_force_n"):
             assert np.array_equal(getattr(g1, f), getattr(g2, f)), (variant, f)
