@@ -35,7 +35,7 @@ import numpy as np
 
 from exopareto.datasets.errors import DataError
 
-from .muscle import RAJAGOPAL2016_OPTIMAL_FIBER_LENGTH_M
+from .muscle import RAJAGOPAL2016_OPTIMAL_FIBER_LENGTH_M, MuscleGeometry  # noqa: F401 (re-exported)
 
 DEFAULT_VARIANT = "sagittal_hk"
 
@@ -234,32 +234,6 @@ class RajagopalForces:
         return {"active_force_n": g.active_force_n[:, i], "passive_force_n": g.passive_force_n[:, i],
                 "norm_fiber_length": g.norm_fiber_length[:, i],
                 "active_force_length_multiplier": g.active_force_length_multiplier[:, i]}
-
-
-@dataclass(frozen=True)
-class MuscleGeometry:
-    """Per-frame muscle geometry and force capacity; arrays (n_frames, n_muscles) unless noted.
-
-    - ``length_m``: musculotendon length (MuJoCo ``actuator_length``).
-    - ``velocity_m_s``: musculotendon lengthening velocity Σ_j (dL/dq_j)·q̇_j (lengthening > 0).
-    - ``moment_arm_m`` (n, m, j): [..., 0] about hip_flexion, [..., 1] about knee_angle and, in the
-      ankle variant (j = 3), [..., 2] about ankle_angle, in the frontal-hip variant (j = 5) also
-      [..., 3] about hip_adduction and [..., 4] about hip_rotation; OpenSim sign r = −dL/dq (positive
-      = tension produces a moment in the coordinate's positive direction: flexion, dorsiflexion,
-      adduction, internal rotation).
-    - ``norm_fiber_length``: MuJoCo's normalised length l̃ = range₀ + (L − lengthrange₀)/L0.
-    - ``norm_fiber_velocity``: velocity in L0/s (rigid tendon: fibre velocity = MTU velocity).
-    - ``active_force_n``: tension per unit activation, F0·f_L(l̃)·f_V(ṽ) ≥ 0.
-    - ``passive_force_n``: passive tension ≥ 0 (activation-independent).
-    """
-
-    length_m: np.ndarray
-    velocity_m_s: np.ndarray
-    moment_arm_m: np.ndarray
-    norm_fiber_length: np.ndarray
-    norm_fiber_velocity: np.ndarray
-    active_force_n: np.ndarray
-    passive_force_n: np.ndarray
 
 
 #: Bodies of the right leg whose forces the joint reactions need, proximal to distal; the pelvis is

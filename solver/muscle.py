@@ -30,6 +30,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from exopareto.datasets.errors import DataError
@@ -303,3 +305,31 @@ def fiber_damping_power_w(damping_force_n, fiber_velocity_l0_per_s, optimal_fibe
     """Power the fibre dampers dissipate (W, ≥ 0): F_damp/cos α · v_fibre, v_fibre in m/s."""
     f_fibre = np.asarray(damping_force_n, float) / np.asarray(cos_pennation, float)
     return f_fibre * np.asarray(fiber_velocity_l0_per_s, float) * np.asarray(optimal_fiber_length_m, float)
+
+
+# Defined here (not in solver.model) so that solver.opensim_model can use it without importing the
+# MyoLeg model module, which builds OpenSim-force variants through solver.opensim_model.
+@dataclass(frozen=True)
+class MuscleGeometry:
+    """Per-frame muscle geometry and force capacity; arrays (n_frames, n_muscles) unless noted.
+
+    - ``length_m``: musculotendon length (MuJoCo ``actuator_length``).
+    - ``velocity_m_s``: musculotendon lengthening velocity Σ_j (dL/dq_j)·q̇_j (lengthening > 0).
+    - ``moment_arm_m`` (n, m, j): [..., 0] about hip_flexion, [..., 1] about knee_angle and, in the
+      ankle variant (j = 3), [..., 2] about ankle_angle, in the frontal-hip variant (j = 5) also
+      [..., 3] about hip_adduction and [..., 4] about hip_rotation; OpenSim sign r = −dL/dq (positive
+      = tension produces a moment in the coordinate's positive direction: flexion, dorsiflexion,
+      adduction, internal rotation).
+    - ``norm_fiber_length``: MuJoCo's normalised length l̃ = range₀ + (L − lengthrange₀)/L0.
+    - ``norm_fiber_velocity``: velocity in L0/s (rigid tendon: fibre velocity = MTU velocity).
+    - ``active_force_n``: tension per unit activation, F0·f_L(l̃)·f_V(ṽ) ≥ 0.
+    - ``passive_force_n``: passive tension ≥ 0 (activation-independent).
+    """
+
+    length_m: np.ndarray
+    velocity_m_s: np.ndarray
+    moment_arm_m: np.ndarray
+    norm_fiber_length: np.ndarray
+    norm_fiber_velocity: np.ndarray
+    active_force_n: np.ndarray
+    passive_force_n: np.ndarray

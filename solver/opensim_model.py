@@ -75,7 +75,7 @@ import numpy as np
 
 from exopareto.datasets.errors import DataError
 
-from .model import MuscleGeometry
+from .muscle import MuscleGeometry
 
 #: Central-difference step for ∂L/∂q (rad or m). Truncation error O(h²·L''') < 1e-12 m and
 #: round-off ≈ 1e-16·L/h < 1e-10 m for musculotendon lengths below 1 m.
