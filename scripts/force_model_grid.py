@@ -9,28 +9,25 @@ on the whole default grid (42 trials × 53 configurations): every MyoLeg variant
 :data:`VARIANTS` is solved twice, with
 
 - **MuJoCo** forces: the product as it is (MyoLeg's MuJoCo muscles, F0, L0; fibre damping d = 0.1);
-- **Millard** forces: the same geometry (MyoLeg's musculotendon lengths, velocities and moment
-  arms, which equal the OpenSim model's within millimetres: tests/solver/test_frontal_hip.py) with
-  each muscle's rigid-tendon Millard force of the generic Rajagopal et al. (2016) model
-  (``../shared/datasets/opensim_rajagopal_walk/model/Rajagopal2016.osim``: its active
-  force–length, force–velocity and passive curves, F0, l_opt, tendon slack length and pennation,
-  evaluated by :class:`exopareto.solver.opensim_model.OpenSimModel` from MyoLeg's lengths), plus
-  the product's fibre damping (d·F0·ṽ with MyoLeg's F0 and v_max).
+- **Millard** forces: the ``<variant>_rajagopal`` twin (solver/model.py, :class:`exopareto.solver.model.RajagopalForces`):
+  the same geometry (MyoLeg's musculotendon lengths, velocities and moment arms, which equal the
+  OpenSim model's within millimetres: tests/solver/test_frontal_hip.py) with each muscle's rigid-tendon
+  Millard force of the generic Rajagopal et al. (2016) model
+  (``../shared/datasets/opensim_rajagopal_walk/model/Rajagopal2016.osim``: its curves, F0, l_opt,
+  tendon slack length, v_max and pennation), whose F0, l_opt and v_max also set the fibre damping and
+  the metabolic masses (docs/model.md).
 
-A prototype measurement, not a product option: the metabolic model keeps MyoLeg's muscle masses
-and fibre-velocity normalisation with the Millard forces, so the metabolic figures (and MAF) of the
-Millard rows are indicative; device powers are exact for the stated muscle model. Needs the extra
-[opensim] (it runs in its own process: OpenSim's libcasadi cannot share one with PyPI's casadi).
-Results are cached in the user cache directory (``exopareto/force_model_grid``) keyed by the model
+Needs the extra [opensim] (run it in its own process: OpenSim's libcasadi cannot share one with
+PyPI's casadi). Results are cached in the user cache directory (``exopareto/force_model_grid``) keyed by the model
 file, the variants, :data:`VERSION`, the solver's default options and the solver/data-loader code.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import hashlib
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -39,7 +36,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Bump when the recipe changes (part of the cache key).
-VERSION = 1
+VERSION = 2
 #: The MyoLeg variants measured, each with both force models.
 VARIANTS = ("sagittal_hk", "sagittal_hka", "hka_frontal")
 FORCE_MODELS = ("MuJoCo", "Millard")
@@ -71,34 +68,22 @@ def _cache_file(model_path: Path) -> Path:
     return Path(user_cache_dir("exopareto", appauthor=False)) / "force_model_grid" / f"{digest}.json"
 
 
-def _grid_rows(variant: str, force_model: str, osm) -> list[dict]:
-    """Scalars of every simulation of the default grid (v_simulations columns the metrics need)."""
+#: The variant of each (muscle set, force model) cell.
+def variant_for(variant: str, force_model: str) -> str:
+    return variant if force_model == "MuJoCo" else f"{variant}_rajagopal"
+
+
+def _grid_rows(variant: str) -> list[dict]:
+    """Scalars of every simulation of the default grid solved with ``variant`` (v_simulations columns)."""
     from exopareto.datasets import bonab2021
     from exopareto.solver.grid import standard_grid
-    from exopareto.solver.model import get_model
-    from exopareto.solver.simulate import SolverOptions, TrialGeometry, simulate_trial, trial_geometry
+    from exopareto.solver.simulate import SolverOptions, simulate_trial
 
     opts = SolverOptions(variant=variant, joint_reactions=False)
-    my = get_model(variant)
-    oi = np.array([osm.muscles.index(n + "_r") for n in my.muscles])
-    rest = np.asarray(osm.tendon_slack_length_m) + np.asarray(osm.optimal_fiber_length_m)
     grid = standard_grid()
     rows = []
     for t in bonab2021.load_trials(n_frames=opts.n_frames):
-        geometry = None
-        if force_model == "Millard":
-            tg = trial_geometry(t, variant, False)
-            n = tg.geo.length_m.shape[0]
-            length = np.tile(rest, (n, 1))                 # every other muscle at rest (not used)
-            velocity = np.zeros_like(length)
-            length[:, oi], velocity[:, oi] = tg.geo.length_m, tg.geo.velocity_m_s
-            g = osm._forces(length, velocity, np.zeros((n, length.shape[1], 1)))
-            geo = dataclasses.replace(tg.geo, active_force_n=g.active_force_n[:, oi],
-                                      passive_force_n=g.passive_force_n[:, oi])
-            # the metabolic probe's f_L: the Millard active force–length multiplier
-            iso = g.active_force_length_multiplier[:, oi] * np.asarray(my.max_isometric_force_n)[None]
-            geometry = TrialGeometry(geo, iso)
-        res = simulate_trial(t, grid, opts, geometry=geometry)
+        res = simulate_trial(t, grid, opts)
         u = res.scalars[0]["metabolic_w_per_kg"]
         for sc in res.scalars:
             rows.append({**{k: v for k, v in sc.items() if k != "solve_time_s"}, "source": "exopareto",
@@ -117,7 +102,6 @@ def measure(db: Path, model_path: Path | None = None) -> dict:
     import validation as V
 
     from exopareto.calculator.grid import grid_from_frame, load_grid
-    from exopareto.solver.opensim_model import OpenSimModel
     from exopareto.store import read_simulations
 
     model_path = Path(model_path or default_model_path())
@@ -125,12 +109,12 @@ def measure(db: Path, model_path: Path | None = None) -> dict:
     if cache.is_file():
         out = json.loads(cache.read_text())
     else:
-        osm = OpenSimModel(model_path, actuated=("hip_flexion_r", "knee_angle_r"), passive=True, damping=False)
+        os.environ["EXOPARETO_RAJAGOPAL_OSIM"] = str(model_path)      # the Millard variants' model file
         out = {"_model": str(model_path)}
         for variant in VARIANTS:
             for fm in FORCE_MODELS:
                 t0 = time.perf_counter()
-                sims = pl.DataFrame(_grid_rows(variant, fm, osm), infer_schema_length=None)
+                sims = pl.DataFrame(_grid_rows(variant_for(variant, fm)), infer_schema_length=None)
                 m = V._power_metrics(sims, grid_from_frame(sims, source=f"{variant}/{fm}"))
                 m["_not_ok"] = int(sims.filter(pl.col("status") != "ok").height)
                 m["_max_reserve_rms_nm"] = float(sims["reserve_rms_nm"].max())
@@ -151,11 +135,10 @@ def section(db: Path, model_path: Path | None = None) -> str:
     L = ["## Device power with the Rajagopal model's own muscle forces (issue 18)\n",
          "_Generated by `python scripts/force_model_grid.py --section --db STORE` (cached outside the repository)._\n",
          "The default grid (42 trials × 53 configurations) on MyoLeg's geometry, with MyoLeg's MuJoCo muscle forces (the "
-         "product) or with the generic Rajagopal 2016 model's Millard rigid-tendon forces evaluated at MyoLeg's "
-         "musculotendon lengths and velocities (its curves, F0, l_opt, tendon slack, pennation; fibre damping d = 0.1 "
-         "as the product adds it) — method and limits in the script's docstring. Ideal devices, means over trials, "
-         "W/kg of body mass, both legs; hip +/− · knee +/− and mean abs P. MAF and mono − bi of the Millard rows use "
-         "MyoLeg's muscle masses with the Millard forces (indicative).\n"]
+         "variants `sagittal_hk`, `sagittal_hka`, `hka_frontal`) or with the generic Rajagopal 2016 model's Millard "
+         "rigid-tendon forces evaluated at MyoLeg's musculotendon lengths and velocities (their `…_rajagopal` twins: "
+         "the model's curves, F0, l_opt, tendon slack, v_max, pennation; docs/model.md). Ideal devices, means over "
+         "trials, W/kg of body mass, both legs.\n"]
     cols = ["quantity", "condition", "reference (CMC)"] + [f"`{k.split(' / ')[0]}` {k.split(' / ')[1]}" for k in keys]
     rows = []
     for q, label in (("mono abs", "ideal mono mean abs P"), ("bi abs", "ideal bi mean abs P"),

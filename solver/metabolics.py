@@ -503,7 +503,8 @@ RAJAGOPAL_SUBJECT11_MUSCLE_RATE_W_PER_KG: dict[str, float] = {
 #: The sagittal coordinates each MyoLeg variant balances, as keys of the table above.
 _VARIANT_COORDINATES = {"sagittal_hk": "hip_flexion+knee", "sagittal_hk_gas": "hip_flexion+knee",
                         "sagittal_hka": "hip_flexion+knee+ankle", "hka_frontal": "hip_3d+knee+ankle",
-                        "hka_frontal_rajagopal": "hip_3d+knee+ankle"}
+                        "hka_frontal_rajagopal": "hip_3d+knee+ankle", "sagittal_hk_rajagopal": "hip_flexion+knee",
+                        "sagittal_hka_rajagopal": "hip_flexion+knee+ankle"}
 
 #: Trunk and arm muscles: 0 W/kg. Neither this model nor the reference study's (its Rajagopal-based
 #: model drives the lumbar and arm joints by torque actuators without metabolic cost) has them, so

@@ -24,6 +24,7 @@ Conventions (checked by tests/test_model_geometry.py and documented in docs/mode
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import hashlib
 import os
@@ -166,6 +167,14 @@ VARIANTS: dict[str, Variant] = {
         force_model="rajagopal2016",
     ),
 }
+
+# The other muscle sets with the Rajagopal model's forces too (the force-model axis of the comparison in
+# scripts/force_model_grid.py): the same muscles and coordinates, force_model 'rajagopal2016'.
+for _base in ("sagittal_hk", "sagittal_hka"):
+    VARIANTS[_base + "_rajagopal"] = dataclasses.replace(
+        VARIANTS[_base], name=_base + "_rajagopal", force_model="rajagopal2016",
+        description=f"{_base} with the Rajagopal 2016 model's own muscle forces instead of MuJoCo's (as "
+                    "hka_frontal_rajagopal; needs the extra [opensim]). Static mode only.")
 
 
 #: Where the Rajagopal 2016 model is looked for beside the study data folder (the shared datasets).
