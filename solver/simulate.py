@@ -133,6 +133,9 @@ class SolverOptions:
         if self.mode == "dynamic" and self.variant in VARIANTS and VARIANTS[self.variant].has_ankle:
             raise ValueError(f"{where('variant')} {self.variant!r} solves the ankle: the dynamic mode "
                              "(solver.dynamic_opt) balances hip and knee only; use --mode static")
+        if self.mode == "dynamic" and self.variant in VARIANTS and VARIANTS[self.variant].force_model != "mujoco":
+            raise ValueError(f"{where('variant')} {self.variant!r} uses the Rajagopal model's muscle forces: the "
+                             "dynamic mode's collocation has MuJoCo's muscle curves only; use --mode static")
         if self.tendon not in ("rigid", "compliant"):
             raise ValueError(f"{where('tendon')} must be 'rigid' or 'compliant', got {self.tendon!r}")
         if self.tendon == "compliant" and self.mode != "dynamic":

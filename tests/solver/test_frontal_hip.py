@@ -340,3 +340,19 @@ def test_rajagopal_force_model_variant(walk, data_dir):
     np.testing.assert_allclose(r["f0_model"], r["f0_pub"], rtol=1e-12)
     assert r["residual"] < 1e-6 and set(r["status"]) == {"ok"}
     assert abs(r["mono_knee_abs"] - r["mono_knee_abs_mujoco"]) > 0.1
+
+
+def test_rajagopal_force_variants_are_static_only():
+    """The collocation (dynamic mode) has MuJoCo's muscle curves only: a Rajagopal-force variant is refused
+    there, by name (no OpenSim needed to refuse it); its static options are accepted."""
+    from exopareto.solver.model import VARIANTS
+    from exopareto.solver.simulate import SolverOptions
+
+    rajagopal = [v for v, spec in VARIANTS.items() if spec.force_model == "rajagopal2016"]
+    assert set(rajagopal) == {"hka_frontal_rajagopal", "sagittal_hk_rajagopal", "sagittal_hka_rajagopal"}
+    for v in rajagopal:
+        with pytest.raises(ValueError, match="static"):
+            SolverOptions(mode="dynamic", variant=v)
+        assert SolverOptions(variant=v).mode == "static"
+        base = VARIANTS[v.removesuffix("_rajagopal")]
+        assert (VARIANTS[v].muscles, VARIANTS[v].dofs) == (base.muscles, base.dofs)
