@@ -26,7 +26,7 @@ from exopareto.app.commands import APP_BINDINGS, MAIN_SCREEN_BINDINGS, main_scre
 from exopareto.app.export import export_table
 from exopareto.app.messages import DesignChosen, InputRefused, SettingEdited, SourceChosen
 from exopareto.app.overrides import ViewOptions
-from exopareto.app.profile_view import profile_title, profile_view
+from exopareto.app.profile_view import ProfileView, profile_title, profile_view
 from exopareto.app.session import (REDUCTION_LEGEND, STUDY_DESIGNS, Timing, default_designs, difference_text, legend_text,
                                    load_source, open_session, status_text)
 from exopareto.app.store_check import (StoreProblem, check_store, checksum_warning, rebuild_notice, store_identity,
@@ -91,11 +91,40 @@ class MainScreen(MarkRows, DesignKeys, Screen):
             self.notify(warning, severity="warning")
         self.table.designs.update({s: d for s, d in self.designs.items() if d is not None})
         self.table.show_results(self.results)
-        self._designs_changed()
+        self._designs_changed(profiles=False)
         self.table.focus()
-        # the content checksum reads every row of the store (profiles, activations: gigabytes on
-        # a fine grid), so it runs in a thread after the first screen; a failure is shown when found
+        # after the first frame (table, plot, status): A's and B's profiles are read in a thread
+        # (two designs' rows of a store that may hold gigabytes), and the content checksum, which
+        # reads every row of the store, runs in another; a failure is shown when found
+        self.query_one("#profile-box", ProfilePanel).show(
+            ProfileView(message="reading the profiles of A and B …"), profile_title(*self._profile_args()[2:4],
+                                                                                  self.view.joint, self.view.quantity))
+        self.call_after_refresh(self._start_background)
+
+    def _start_background(self) -> None:
+        self.run_worker(self._load_profiles_thread, thread=True, group="profiles", exit_on_error=False)
         self.run_worker(self._check_integrity, thread=True, group="integrity", exit_on_error=False)
+
+    def _profile_args(self):
+        return (self.settings.condition, self.view.quantity, self.view.design_a, self.view.design_b)
+
+    def _load_profiles_thread(self) -> None:
+        """Thread: the first profile view (cached for later redraws), shown on the UI thread
+        unless the designs, quantity or condition changed meanwhile (then that redraw showed it)."""
+        args = self._profile_args()
+        cond, q, a, b = args
+        view = profile_view(self.db_path, self.grid, cond, a, b, q, self.view.joint,
+                            self._profile_cache, self._compare_cache)
+        self.app.call_from_thread(self._show_first_profiles, args, view)
+
+    def _show_first_profiles(self, args, view) -> None:
+        if args == self._profile_args() and not self._profiles_shown:
+            j = self.view.joint
+            self.query_one("#profile-box", ProfilePanel).show(view, profile_title(args[2], args[3], j, args[1]))
+            self._profiles_shown = True
+        self.profiles_at = time.perf_counter()   # (the benchmark: when the first profiles were shown)
+
+    _profiles_shown = False
 
     def _check_integrity(self) -> None:
         """Thread: :func:`checksum_warning` of the store; a warning goes to the status line and a
@@ -156,12 +185,13 @@ class MainScreen(MarkRows, DesignKeys, Screen):
                 self.results, self.designs, self.settings.condition,
                 100.0 * self.settings.regen_efficiency, self.view.pareto)
 
-    def _designs_changed(self) -> None:
+    def _designs_changed(self, profiles: bool = True) -> None:
         self._draw_pareto()
         self.difference = difference_text(self.result, self.view.design_a, self.view.design_b)
         self._update_status()
         self._update_legend()
-        self.refresh_profiles()
+        if profiles:
+            self.refresh_profiles()
 
     def _update_status(self) -> None:
         n = 0 if self.results is None else self.results.height
@@ -245,6 +275,7 @@ class MainScreen(MarkRows, DesignKeys, Screen):
         view = profile_view(self.db_path, self.grid, self.settings.condition, a, b, q, j,
                             self._profile_cache, self._compare_cache)
         self.query_one("#profile-box", ProfilePanel).show(view, profile_title(a, b, j, q))
+        self._profiles_shown = True   # a redraw after the first (threaded) read supersedes it
 
     # ---- actions ----------------------------------------------------------------------------
     def action_export(self) -> None:

@@ -4,8 +4,9 @@ For each ``--db`` (each in a fresh Python process, so its open time and peak mem
 it measures
 
 * app open [s]: from before ``exopareto.app`` is imported (Python's own start-up excluded) to the
-  end of the first screen repaint after the main screen has its table, Pareto plot and profiles
-  (imports, store checks, loading the grid, the first evaluation, the first frame);
+  end of the first screen repaint after the main screen has its table, Pareto plot and status
+  line (imports, store checks, loading the grid, the first evaluation, the first frame); the
+  profiles of A and B, read in a thread after that frame, are timed to the repaint that shows them;
 * for N changes (default 100) of the inputs panel (η, extra motor mass, rotor inertia, thigh
   length, in turn, each a new valid value):
 
@@ -115,6 +116,14 @@ async def run(db: Path, n: int, size: tuple[int, int], t_start: float) -> dict:
         while not painted or painted[-1] <= first:
             await asyncio.sleep(0.0005)
         open_s = next(t for t in painted if t > first) - t_start
+        while getattr(main, "profiles_at", None) is None and hasattr(main, "_start_background"):
+            await asyncio.sleep(0.001)        # the first profiles (read in a thread after the first frame)
+            if time.perf_counter() - t_start > 600:
+                raise SystemExit(f"store {db}: no profiles after 600 s")
+        shown = getattr(main, "profiles_at", first)
+        while not painted or painted[-1] <= shown:
+            await asyncio.sleep(0.0005)
+        profiles_s = next(t for t in painted if t > shown) - t_start
         await pilot.pause()
         steps = changes()
         inputs = {f: main.query_one(f"#{input_id(f)}") for f, _ in steps}
@@ -136,14 +145,17 @@ async def run(db: Path, n: int, size: tuple[int, int], t_start: float) -> dict:
             while not painted or painted[-1] <= done:
                 await asyncio.sleep(0.0005)
             t_screen = next(t for t in painted if t > done)
-            while main.timing.plot_generation < new_gen:     # the plot follows the table
-                await asyncio.sleep(0.0005)
-                if time.perf_counter() - t0 > 10:
-                    raise SystemExit(f"no plot after setting {field}={text}")
-            plot_at = main.timing.plot_at
-            while not painted or painted[-1] <= plot_at:
-                await asyncio.sleep(0.0005)
-            t_plot = next(t for t in painted if t > plot_at)
+            if hasattr(main.timing, "plot_generation"):
+                while main.timing.plot_generation < new_gen:     # the plot follows the table
+                    await asyncio.sleep(0.0005)
+                    if time.perf_counter() - t0 > 10:
+                        raise SystemExit(f"no plot after setting {field}={text}")
+                plot_at = main.timing.plot_at
+                while not painted or painted[-1] <= plot_at:
+                    await asyncio.sleep(0.0005)
+                t_plot = next(t for t in painted if t > plot_at)
+            else:   # code that draws the plot with the table (before issue 21)
+                t_plot = t_screen
             await pilot.pause()  # settle completely before the next change
             to_table.append((done - t0) * 1e3)
             to_screen.append((t_screen - t0) * 1e3)
@@ -158,7 +170,7 @@ async def run(db: Path, n: int, size: tuple[int, int], t_start: float) -> dict:
         cg = main.grid.condition(main.settings.condition)
         info = {"rows": main.table.row_count, "configurations": cg.n_configs, "trials": cg.n_trials,
                 "source": main.grid.source, "condition": main.settings.condition}
-    return {"open_s": open_s, "to_table_ms": to_table, "to_screen_ms": to_screen, "to_plot_ms": to_plot, "evaluate_ms": evaluate, "table_ms": table_ms, "plot_ms": plot_ms,
+    return {"open_s": open_s, "profiles_s": profiles_s, "to_table_ms": to_table, "to_screen_ms": to_screen, "to_plot_ms": to_plot, "evaluate_ms": evaluate, "table_ms": table_ms, "plot_ms": plot_ms,
             "background_wait_s": background_s, "peak_rss_mib": peak_rss_mib(), **info}
 
 
@@ -183,7 +195,7 @@ def report(db: str, res: dict, n: int, size: tuple[int, int]) -> list[str]:
         f"{res['configurations']} configurations × {res['trials']} trials, {res['rows']} table rows held); "
         f"{n} input changes, terminal {size[0]}x{size[1]}; load average {load} before, {load_after} after",
         f"  app open                             {res['open_s']:7.2f} s    target ≤ {OPEN_TARGET_S:.0f} s: "
-        f"{_verdict(res['open_s'] <= OPEN_TARGET_S)}",
+        f"{_verdict(res['open_s'] <= OPEN_TARGET_S)}   (A's and B's profiles shown at {res['profiles_s']:.2f} s)",
         f"  input → table      p50 {statistics.median(tt):6.1f} ms  p95 {p95t:6.1f} ms  max {max(tt):6.1f} ms"
         f"   target p95 ≤ {TABLE_P95_TARGET_MS:.0f} ms: {_verdict(p95t <= TABLE_P95_TARGET_MS)}",
         f"  input → on screen  p50 {statistics.median(ts):6.1f} ms  p95 {p95s:6.1f} ms  max {max(ts):6.1f} ms"

@@ -43,6 +43,8 @@ def numbers(text: str) -> tuple[float, ...]:
 async def settle(pilot) -> None:
     await pilot.pause()
     await pilot.pause()
+    await pilot.app.workers.wait_for_complete()   # the first profiles and the integrity check (threads)
+    await pilot.pause()
 
 
 async def type_into(pilot, app, field: str, text: str) -> None:

@@ -33,6 +33,8 @@ async def test_first_screen_at_180x52_real_data(small_real_db):
     async with app.run_test(size=FIRST_SCREEN) as pilot:
         await pilot.pause()
         await pilot.pause()
+        await app.workers.wait_for_complete()    # A's and B's profiles are read in a thread
+        await pilot.pause()
         main = app.screen
         assert isinstance(main, MainScreen)
         a, b = main.view.design_a, main.view.design_b
