@@ -148,7 +148,7 @@ class MainScreen(MarkRows, DesignKeys, Screen):
     # ---- results ----------------------------------------------------------------------------
     def recompute(self) -> None:
         """Run the calculator once for the current settings; update table, plot and status."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         self.result = run_model(self.grid, self.settings)
         self.results = self.result.frame
         t1 = time.perf_counter()
@@ -158,6 +158,7 @@ class MainScreen(MarkRows, DesignKeys, Screen):
         self._update_status()
         self._update_legend()
         self.timing.record(t0, t1, t2, time.perf_counter())
+        self.timing.cpu_ms = (time.thread_time() - c0) * 1e3
         # the Pareto plot (plotext: ~20–40 ms to draw, whatever the number of points) is drawn
         # after the table's numbers are on screen, once per frame however many inputs came in
         if not self._pareto_pending:

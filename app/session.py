@@ -52,6 +52,7 @@ class Timing:
     total_ms: float = 0.0
     done_at: float = 0.0         # time.perf_counter() when the table and status line were updated
     generation: int = 0
+    cpu_ms: float = 0.0          # CPU time of this thread over the update (less sensitive to other load)
     plot_at: float = 0.0         # time.perf_counter() when the Pareto plot was last drawn (after the table)
     plot_generation: int = 0     # the update it showed
     history: list[float] = field(default_factory=list)

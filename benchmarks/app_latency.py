@@ -104,6 +104,7 @@ async def run(db: Path, n: int, size: tuple[int, int], t_start: float) -> dict:
     evaluate: list[float] = []
     table_ms: list[float] = []
     plot_ms: list[float] = []
+    cpu_ms: list[float] = []
     async with app.run_test(size=size) as pilot:
         while not (isinstance(app.screen, MainScreen) and app.screen.timing.generation > 0):
             if app.problem is not None:
@@ -162,6 +163,7 @@ async def run(db: Path, n: int, size: tuple[int, int], t_start: float) -> dict:
             to_plot.append((t_plot - t0) * 1e3)
             evaluate.append(main.timing.evaluate_ms)
             table_ms.append(main.timing.table_ms)
+            cpu_ms.append(getattr(main.timing, "cpu_ms", float("nan")))
             plot_ms.append(main.timing.plot_ms)
         # the background work the app started (integrity check) counts towards the peak memory
         t_wait = time.perf_counter()
@@ -170,7 +172,7 @@ async def run(db: Path, n: int, size: tuple[int, int], t_start: float) -> dict:
         cg = main.grid.condition(main.settings.condition)
         info = {"rows": main.table.row_count, "configurations": cg.n_configs, "trials": cg.n_trials,
                 "source": main.grid.source, "condition": main.settings.condition}
-    return {"open_s": open_s, "profiles_s": profiles_s, "to_table_ms": to_table, "to_screen_ms": to_screen, "to_plot_ms": to_plot, "evaluate_ms": evaluate, "table_ms": table_ms, "plot_ms": plot_ms,
+    return {"open_s": open_s, "profiles_s": profiles_s, "to_table_ms": to_table, "to_screen_ms": to_screen, "to_plot_ms": to_plot, "evaluate_ms": evaluate, "table_ms": table_ms, "cpu_ms": cpu_ms, "plot_ms": plot_ms,
             "background_wait_s": background_s, "peak_rss_mib": peak_rss_mib(), **info}
 
 
@@ -206,6 +208,8 @@ def report(db: str, res: dict, n: int, size: tuple[int, int]) -> list[str]:
         f"  evaluate only      p50 {statistics.median(ev):6.1f} ms  p95 {percentile(ev, 95):6.1f} ms  "
         f"max {max(ev):6.1f} ms   (calculator.chain.run_model; then table update p50 "
         f"{statistics.median(res['table_ms']):.1f} ms, status line p50 {statistics.median(res['plot_ms']):.1f} ms)",
+        f"  update CPU time    p50 {statistics.median(res['cpu_ms']):6.1f} ms  p95 {percentile(res['cpu_ms'], 95):6.1f} ms"
+        f"                (main thread's CPU time of MainScreen.recompute: what a quiet machine's wall time approaches)",
         f"  peak RSS                             {rss:7.0f} MiB  target ≤ {RSS_TARGET_MIB:.0f} MiB (1.5 GB): "
         f"{_verdict(rss <= RSS_TARGET_MIB)}   (background integrity check done "
         f"{res['background_wait_s']:.1f} s after the last change)",

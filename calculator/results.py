@@ -196,8 +196,15 @@ def summary_values(cg: ConditionGrid, t: TrialResults, settings=None) -> dict[st
     fixed = {id(x): name for name, x in (("metabolic_w_per_kg", cg.q["metabolic_w_per_kg"]), ("hip_abs", cg.hip_abs),
                                         ("knee_abs", cg.knee_abs), ("neg", cg.neg), ("pos", cg.pos),
                                         ("max_pos", cg.max_pos), ("reduction_pct", red), ("power", cg.power))}
-    m, sd = _batch_stats(cg, settings, plain, tukey=False, fixed=fixed)
-    mt, sdt = _batch_stats(cg, settings, filtered, tukey=True, fixed=fixed)
+    # the settings' arrays: an array bit for bit equal to the one of the previous evaluation (an
+    # input change leaves most of them as they were: η changes 3 of 15) reuses its statistics
+    varying = {id(getattr(t, name)): name for name in (
+        "penalty_waist_w_per_kg", "penalty_thigh_w_per_kg", "penalty_shank_w_per_kg", "maf_w_per_kg",
+        "maf_regen_w_per_kg", "transmission_hip", "transmission_knee", "thigh_inertia_kg_m2",
+        "shank_inertia_kg_m2", "penalty_w_per_kg", "reduction_penalised_pct", "reduction_unpowered_pct",
+        "efficiency_loss_pct", "regen_improvement_pct", "power_regen_w_per_kg")}
+    m, sd = _batch_stats(cg, settings, plain, tukey=False, fixed=fixed, varying=varying)
+    mt, sdt = _batch_stats(cg, settings, filtered, tukey=True, fixed=fixed, varying=varying)
     n = cg.n_configs
     return dict(
         condition=[cg.condition] * n, device=cg.devices.astype(str).tolist(),
@@ -229,7 +236,15 @@ def summary_values(cg: ConditionGrid, t: TrialResults, settings=None) -> dict[st
         ratio_below_one=np.any((t.transmission_hip < 1.0) | (t.transmission_knee < 1.0), axis=-1))
 
 
-def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool, fixed: dict[int, str] | None = None):
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """``a`` and ``b`` (float64) hold the same bits everywhere (NaN included)."""
+    if a.shape != b.shape or a.dtype != np.float64 or b.dtype != np.float64:
+        return False
+    return bool(np.array_equal(np.ascontiguousarray(a).view(np.uint64), np.ascontiguousarray(b).view(np.uint64)))
+
+
+def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool, fixed: dict[int, str] | None = None,
+                 varying: dict[int, str] | None = None):
     """(mean, sd) lookup functions over trials (last axis) for ``arrays``, per the settings'
     statistics choices (see :func:`summary_values`); ``tukey`` applies the outlier filter (when
     the settings ask for it) to the torque-limited rows of the 2-D arrays.
@@ -240,6 +255,9 @@ def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool, fixed: dict[i
     computed on its own when asked for. Arrays named in ``fixed`` (id → name: the condition
     grid's own, settings-independent arrays) are reduced once per statistics choice and kept in
     ``cg.stats_cache``: the same values (computed the same way, in their own stack) on every call.
+    Arrays named in ``varying`` (id → name: the settings' arrays) are compared bit for bit with
+    the array of that name at the previous call (kept in ``cg.stats_cache['last']``): the same
+    input reuses its statistics, which are then exactly what a new computation gives.
     """
     from .study import mean_sd, tukey_filter
 
@@ -266,12 +284,19 @@ def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool, fixed: dict[i
                     else tuple(v[None] for v in stat(np.asarray(todo[0], float), True)))
         for k, x in enumerate(todo):
             stored[(fixed[id(x)], mode)] = (mean[k], sd[k])
+    varying = varying or {}
+    last = stored.setdefault("last", {})
     groups: dict[tuple, list] = {}
     for x in arrays:
         if id(x) in fixed:
             cache[id(x)] = stored[(fixed[id(x)], mode)]
             continue
         arr = np.asarray(x, float)
+        if id(x) in varying:
+            prev = last.get((varying[id(x)], mode))
+            if prev is not None and _same_bits(prev[0], arr):
+                cache[id(x)] = prev[1]
+                continue
         groups.setdefault(arr.shape, []).append((id(x), arr))
     for shape, items in groups.items():
         if len(shape) == 2 and len(items) > 1:
@@ -281,6 +306,9 @@ def _batch_stats(cg: ConditionGrid, settings, arrays, tukey: bool, fixed: dict[i
         else:
             for key, arr in items:
                 cache[key] = stat(arr, arr.ndim == 2)
+        for key, arr in items:
+            if key in varying:
+                last[(varying[key], mode)] = (arr, cache[key])
     keep = list(arrays)  # the ids above stay valid while the arrays are alive
 
     def both(x):
