@@ -170,7 +170,7 @@ def ratio_warning(frame: pl.DataFrame) -> str | None:
     (transmission ratio below 1), or None."""
     if "ratio_below_one" not in frame.columns:
         return None
-    bad = frame.filter(pl.col("ratio_below_one").fill_null(False))
+    bad = frame.select("device", "label", "ratio_below_one").filter(pl.col("ratio_below_one").fill_null(False))
     if bad.height == 0:
         return None
     names = [f"{d}:{lab}" for d, lab in zip(bad["device"], bad["label"])]
@@ -184,12 +184,12 @@ def reading_notes(frame: pl.DataFrame, designs: dict[str, tuple[str, str] | None
     are, and, when designs A and B rank differently with and without the penalty, why. The help
     screen (``?``) says more."""
     parts = ["ideal = unlimited torque, priced as if built (N = its peak torque / motor torque)"]
-    limited = frame.filter(pl.col("label") != "ideal") if "label" in frame.columns else frame
-    n = limited.height
+    is_limited = (pl.col("label") != "ideal") if "label" in frame.columns else pl.lit(True)
+    n = int(frame.select(is_limited.fill_null(False).sum()).item()) if frame.height else 0
     for col, name, why in (("reduction_penalised_pct_mean", "R net", "penalty ΔMC > saving"),
                            ("maf_w_per_kg", "MAF", "carrying cost > p⁺/η_m")):
-        if col in limited.columns and n:
-            k = int(limited.filter(pl.col(col) < 0).height)
+        if col in frame.columns and n:   # counted in place (no copy of the frame's rows)
+            k = int(frame.select((is_limited & (pl.col(col) < 0)).fill_null(False).sum()).item())
             if k:
                 parts.append(f"{name} < 0 in {k}/{n}: {why}")
     if "n_trials" in frame.columns and frame.height and int(frame["n_trials"].max() or 0) < 2:

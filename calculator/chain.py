@@ -56,7 +56,7 @@ def transmission_ratios(cg: ConditionGrid, settings) -> tuple[np.ndarray, np.nda
             out.append(np.full((cg.n_configs, cg.n_trials), float(fixed)))
             continue
         k = 0 if joint == "hip" else 1
-        fallback = np.array([cg.fallback_limit[d][k] for d in cg.devices], float)
+        fallback = cg.per_device({d: v[k] for d, v in cg.fallback_limit.items()})
         peak = cg.q[f"{joint}_peak_torque_nm"]
         lim = np.where(np.isfinite(limit)[:, None], limit[:, None],
                        np.where(np.isfinite(peak), peak, fallback[:, None]))
@@ -68,7 +68,7 @@ def device_masses(cg: ConditionGrid, settings):
     """Per configuration (c,): waist, thigh, shank masses [kg, both sides] and the thigh and
     shank unit CoM distances from the hip [m] (shank: below the knee + thigh length)."""
     cache = {d: settings.device_masses(d) for d in DEVICE_ORDER}
-    get = lambda attr: np.array([getattr(cache[d], attr) for d in cg.devices], float)  # noqa: E731
+    get = lambda attr: cg.per_device({d: getattr(m, attr) for d, m in cache.items()})  # noqa: E731
     m_waist = 2.0 * get("waist_mass_kg")
     m_thigh = 2.0 * get("thigh_mass_kg")
     m_shank = 2.0 * get("shank_mass_kg")

@@ -107,10 +107,24 @@ class ConditionGrid:
 
     def index(self, device: str, label: str) -> int:
         """Row of design ``device:label``; ``ValueError`` naming the design when absent."""
-        hits = np.flatnonzero((self.devices == device) & (self.labels == label))
-        if hits.size == 0:
+        rows = self.__dict__.get("_rows")
+        if rows is None:   # (device, label) → first row, built once
+            rows = self.__dict__["_rows"] = {}
+            for i, key in enumerate(zip(self.devices.tolist(), self.labels.tolist())):
+                rows.setdefault(key, i)
+        if (device, label) not in rows:
             raise ValueError(f"design: {device}:{label} is not in the {self.condition} grid")
-        return int(hits[0])
+        return rows[(device, label)]
+
+    def per_device(self, values: dict) -> np.ndarray:
+        """(c,) float: ``values[device]`` for each configuration's device (one lookup per device)."""
+        codes = self.__dict__.get("_device_codes")
+        if codes is None:
+            names = list(dict.fromkeys(self.devices.tolist()))
+            codes = self.__dict__["_device_codes"] = (
+                names, np.array([names.index(d) for d in self.devices.tolist()], int))
+        names, idx = codes
+        return np.array([values[d] for d in names], float)[idx] if names else np.zeros(0)
 
 
 @dataclass
