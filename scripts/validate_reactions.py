@@ -41,21 +41,23 @@ KUTZNER_KNEE_BW = 2.61   # Kutzner et al. 2010, J Biomech 43:2164–2173: level 
 BERGMANN_HIP_BW = 2.38   # Bergmann et al. 2001, J Biomech 34:859–871: 238 % BW walking at ~4 km/h (4 patients)
 
 
-def physics(n_frames: int = 500) -> list[str]:
+def physics(n_frames: int = 500, variant: str | None = None) -> list[str]:
     from exopareto.datasets import bonab2021
     from exopareto.solver import reaction_checks as C
     from exopareto.solver.grid import UNASSISTED, Configuration
-    from exopareto.solver.model import get_model
-    from exopareto.solver.simulate import SolverOptions, simulate_trial
+    from exopareto.solver.model import DEFAULT_VARIANT, get_model
+    from exopareto.solver.simulate import SolverOptions, simulate_trial, trial_for_variant
 
-    model = get_model("sagittal_hk")   # the RNE reference holds the ankle fixed (hip–knee variant)
+    variant = variant or DEFAULT_VARIANT
+    model = get_model(variant)   # with the ankle variant the foot (and the RNE reference) follow the ankle
     trials = bonab2021.load_trials(n_frames=n_frames)
     rne, rne_scale, newton, newton_scale, vw, hand, hand_frames = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
     cfgs = [UNASSISTED, Configuration("mono", "ideal"), Configuration("mono", "Cb", 50.0, 60.0),
             Configuration("bi", "Cb", 50.0, 60.0)]
     for i, tr in enumerate(trials):
-        res = simulate_trial(tr, cfgs, SolverOptions(variant="sagittal_hk", n_frames=n_frames))
-        path = model.path_geometry(tr.hip_flexion_rad, tr.knee_angle_rad)
+        tr = trial_for_variant(tr, variant)
+        res = simulate_trial(tr, cfgs, SolverOptions(variant=variant, n_frames=n_frames))
+        path = model.path_geometry(tr.hip_flexion_rad, tr.knee_angle_rad, tr.ankle_angle_rad if model.spec.has_ankle else None)
         d, s = C.mujoco_rne_difference_n(model, tr, path)
         rne, rne_scale = max(rne, d), max(rne_scale, s)
         d, s = C.newton_third_law_residual_n(res.reaction_geometry, res.force_n)

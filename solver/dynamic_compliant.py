@@ -12,7 +12,8 @@ CasADi by :func:`mujoco_curves` and tested against MuJoCo), Millard's fibre damp
 tendon curve f_T(l̃_T) = c1·exp(kT(l̃_T − c2)) − c3 (c1 = 0.2, c2 = 0.995, c3 = 0.25, kT = 35). MuJoCo's
 muscles have no tendon: their rigid tendon length l_s = lengthrange₀ − range₀·L0 (so that l̃_T ≡ 1
 gives MuJoCo's own normalised length) is used as the slack length; muscles where it is < 5 % of L0
-keep a rigid tendon. The moment balance is Σ_i R_ij F0_i F̃_T,i + F_opt Aᵀu + r = M, the dynamics of a
+keep a rigid tendon. The moment balance is Σ_i R_ij F0_i F̃_T,i + F_opt Aᵀu + r = M at every solved
+coordinate j of the model variant (hip, knee, and the ankle with ``sagittal_hka``), the dynamics of a
 and F̃_T are periodic backward Euler on the nodes, and the cost is the rigid mode's plus
 10⁻³·Σ(dF̃_T control)² (regularisation).
 
@@ -115,18 +116,18 @@ def tendon_length_norm(norm_force, kt: float = TENDON_STIFFNESS, lib=np):
 
 
 @functools.lru_cache(maxsize=16)
-def _build_compliant(n: int, m: int, k: int, model: str, max_iter: int):
-    """The parametric NLP of the compliant-tendon cycle (De Groote et al. 2016, implicit form)."""
+def _build_compliant(n: int, m: int, k: int, model: str, max_iter: int, j: int = 2):
+    """The parametric NLP of the compliant-tendon cycle (De Groote et al. 2016, implicit form):
+    n nodes, m muscles, k actuators, j solved coordinates (hip, knee[, ankle, …])."""
     import casadi as ca
     a = ca.SX.sym("a", m, n)
     e = ca.SX.sym("e", m, n)
     ft = ca.SX.sym("ft", m, n)              # normalised tendon force F̃_T (state)
     dft = ca.SX.sym("dft", m, n)            # its derivative / TENDON_DERIVATIVE_SCALE (control)
     u = ca.SX.sym("u", k, n)
-    r = ca.SX.sym("r", 2, n)
-    b_hip = ca.SX.sym("b_hip", m, n)        # R_i,hip F0_i per node
-    b_knee = ca.SX.sym("b_knee", m, n)
-    M = ca.SX.sym("M", 2, n)
+    r = ca.SX.sym("r", j, n)
+    b = [ca.SX.sym(f"b{q}", m, n) for q in range(j)]   # R_iq F0_i per node, one per coordinate q
+    M = ca.SX.sym("M", j, n)
     lmt = ca.SX.sym("lmt", m, n)
     vmt = ca.SX.sym("vmt", m, n)
     l0 = ca.SX.sym("l0", m)
@@ -138,7 +139,7 @@ def _build_compliant(n: int, m: int, k: int, model: str, max_iter: int):
     fpmax = ca.SX.sym("fpmax", m)
     fvmax = ca.SX.sym("fvmax", m)
     damp = ca.SX.sym("damp", m)
-    g_act = ca.SX.sym("g_act", 2, k)
+    g_act = ca.SX.sym("g_act", j, k)
     h = ca.SX.sym("h")
     tau_a = ca.SX.sym("tau_a")
     tau_d = ca.SX.sym("tau_d")
@@ -154,7 +155,7 @@ def _build_compliant(n: int, m: int, k: int, model: str, max_iter: int):
     vm_norm = (vmt - vt) / (rep(l0) * rep(vmax))
     fl, fv, fp = mujoco_curves(lm_norm, vm_norm, rep(lmin), rep(lmax), rep(fpmax), rep(fvmax), lib=ca)
     hill = ft - (a * fl * fv + fp + rep(damp) * vm_norm)
-    moment = ca.vertcat(ca.sum1(b_hip * ft), ca.sum1(b_knee * ft)) + r - M
+    moment = ca.vertcat(*[ca.sum1(bq * ft) for bq in b]) + r - M
     if k:
         moment = moment + ca.mtimes(g_act, u)
     rate = activation_rate_1_s(e, a, tau_a, tau_d, model, smooth)
@@ -163,7 +164,7 @@ def _build_compliant(n: int, m: int, k: int, model: str, max_iter: int):
     dyn_f = ft - prev(ft) - h * TENDON_DERIVATIVE_SCALE * dft
     cost = (ca.sumsqr(e) + ca.sumsqr(u) + w_r * ca.sumsqr(r) + TENDON_DERIVATIVE_WEIGHT * ca.sumsqr(dft)) / n
     x = ca.vertcat(ca.vec(a), ca.vec(e), ca.vec(ft), ca.vec(dft), ca.vec(u), ca.vec(r))
-    p = ca.vertcat(ca.vec(b_hip), ca.vec(b_knee), ca.vec(M), ca.vec(lmt), ca.vec(vmt), l0, ls, comp, vmax, lmin,
+    p = ca.vertcat(*[ca.vec(bq) for bq in b], ca.vec(M), ca.vec(lmt), ca.vec(vmt), l0, ls, comp, vmax, lmin,
                    lmax, fpmax, fvmax, damp, ca.vec(g_act), h, tau_a, tau_d, smooth, w_r, kt)
     g = ca.vertcat(ca.vec(moment), ca.vec(dyn_a), ca.vec(dyn_f), ca.vec(hill))
     opts = {
@@ -226,18 +227,22 @@ def solve_cycle_compliant(
     L = np.asarray(musculotendon_length_m, float)
     V = np.asarray(musculotendon_velocity_m_s, float)
     Mj = np.asarray(joint_moment_nm, float)
-    n, m, _ = R.shape
-    if L.shape != (n, m) or V.shape != (n, m) or Mj.shape != (n, 2):
+    if R.ndim != 3:
+        raise ValueError(f"moment_arm_m: expected shape (n, m, j), got {R.shape}")
+    n, m, nj = R.shape
+    if L.shape != (n, m) or V.shape != (n, m) or Mj.shape != (n, nj):
         raise ValueError(f"musculotendon_length_m {L.shape}, musculotendon_velocity_m_s {V.shape}, "
-                         f"joint_moment_nm {Mj.shape}: expected ({n}, {m}), ({n}, {m}), ({n}, 2)")
+                         f"joint_moment_nm {Mj.shape}: expected ({n}, {m}), ({n}, {m}), ({n}, {nj})")
     if activation_model not in ACTIVATION_MODELS:
         raise ValueError(f"activation_model {activation_model!r}: expected one of {ACTIVATION_MODELS}")
     mu = muscles
     f0 = mu.max_isometric_force_n
     comp = mu.compliant.astype(float)
-    k = 0 if actuator_map is None else 2
-    A = np.zeros((0, 2)) if k == 0 else np.asarray(actuator_map, float)
-    ub = np.zeros(0) if k == 0 else np.asarray(control_bound if control_bound is not None else np.ones(2), float)
+    A = np.zeros((0, nj)) if actuator_map is None else np.asarray(actuator_map, float)
+    if A.ndim != 2 or A.shape[1] != nj:
+        raise ValueError(f"actuator_map: expected shape (k, {nj}) (actuators × solved coordinates), got {A.shape}")
+    k = A.shape[0]
+    ub = np.zeros(0) if k == 0 else np.asarray(control_bound if control_bound is not None else np.ones(k), float)
     # Rigid-tendon solution on the nodes (its forces at the rigid fibre state): the initial guess.
     vn_rigid = V / (mu.optimal_fiber_length_m * mu.vmax_l0_per_s)
     fl_r, fv_r, fp_r = mujoco_curves((L - mu.tendon_slack_length_m) / mu.optimal_fiber_length_m, vn_rigid,
@@ -254,8 +259,8 @@ def solve_cycle_compliant(
     ft0 = np.clip(a0 * fl_r * fv_r + fp_r + mu.damping * vn_rigid, 0.0, MAX_NORM_TENDON_FORCE)
     h = cycle_duration_s / n
     dft0 = (ft0 - np.roll(ft0, 1, axis=0)) / (h * TENDON_DERIVATIVE_SCALE)
-    solver, n_g, states = _build_compliant(n, m, k, activation_model, int(max_iter))
-    p = np.concatenate([(R[:, :, 0] * f0).T.ravel("F"), (R[:, :, 1] * f0).T.ravel("F"), Mj.T.ravel("F"),
+    solver, n_g, states = _build_compliant(n, m, k, activation_model, int(max_iter), nj)
+    p = np.concatenate([*[(R[:, :, q] * f0).T.ravel("F") for q in range(nj)], Mj.T.ravel("F"),
                         L.T.ravel("F"), V.T.ravel("F"), mu.optimal_fiber_length_m, mu.tendon_slack_length_m, comp,
                         mu.vmax_l0_per_s, mu.lmin, mu.lmax, mu.fpmax, mu.fvmax, mu.damping,
                         (actuator_optimal_force_nm * A.T).ravel("F"),
@@ -263,9 +268,9 @@ def solve_cycle_compliant(
                          1.0 / reserve_optimal_force_nm ** 2, tendon_stiffness]])
     nm_, nk = m * n, k * n
     lbx = np.concatenate([np.full(2 * nm_, min_activation), np.zeros(nm_), np.full(nm_, -np.inf),
-                          np.tile(-ub, n), np.full(2 * n, -np.inf)])
+                          np.tile(-ub, n), np.full(nj * n, -np.inf)])
     ubx = np.concatenate([np.ones(2 * nm_), np.full(nm_, MAX_NORM_TENDON_FORCE), np.full(nm_, np.inf),
-                          np.tile(ub, n), np.full(2 * n, np.inf)])
+                          np.tile(ub, n), np.full(nj * n, np.inf)])
     x0 = np.concatenate([a0.T.ravel("F"), rigid_guess.excitation.T.ravel("F"), ft0.T.ravel("F"),
                          dft0.T.ravel("F"), rigid_guess.control.T.ravel("F"), rigid_guess.reserve_nm.T.ravel("F")])
     t0 = time.perf_counter()
@@ -277,12 +282,12 @@ def solve_cycle_compliant(
     unpack = lambda i, rows: xo[i * nm_:(i + 1) * nm_].reshape((rows, n), order="F").T  # noqa: E731
     act, exc, ft, dft = (unpack(i, m) for i in range(4))
     ctl = xo[4 * nm_:4 * nm_ + nk].reshape((k, n), order="F").T
-    res = xo[4 * nm_ + nk:].reshape((2, n), order="F").T
+    res = xo[4 * nm_ + nk:].reshape((nj, n), order="F").T
     lm_n, vm_n, flfv, fp, _ = (np.asarray(v).T for v in states(xo, p))
     # Residuals recomputed in numpy, independently of CasADi's constraint evaluation.
     fl_n, fv_n, fp_n = mujoco_curves(lm_n, vm_n, mu.lmin, mu.lmax, mu.fpmax, mu.fvmax)
     hill = np.abs(ft - (act * fl_n * fv_n + fp_n + mu.damping * vm_n))
-    q_act = ctl @ (actuator_optimal_force_nm * A.T).T if k else np.zeros((n, 2))
+    q_act = ctl @ (actuator_optimal_force_nm * A.T).T if k else np.zeros((n, nj))
     mom = np.einsum("ni,nij->nj", ft * f0, R) + q_act + res - Mj
     residual = np.abs(mom).max(axis=1)
     rate = activation_rate_1_s(exc, act, activation_time_constant_s, deactivation_time_constant_s,
@@ -295,7 +300,7 @@ def solve_cycle_compliant(
     return CompliantSolution(
         activation=act, control=ctl, reserve_nm=res, residual_nm=residual,
         iterations=np.full(n, int(stats.get("iter_count", -1))), converged=converged,
-        multipliers=-n * lam_g[:2 * n].reshape((2, n), order="F").T, excitation=exc, objective=objective,
+        multipliers=-n * lam_g[:nj * n].reshape((nj, n), order="F").T, excitation=exc, objective=objective,
         solver_status=str(stats.get("return_status", "unknown")), solve_time_s=elapsed, dynamics_residual=dyn,
         phase=np.arange(n) / n, activation_model=activation_model,
         tendon_force_n=ft * f0, norm_fiber_length=lm_n, norm_fiber_velocity=vm_n * mu.vmax_l0_per_s,

@@ -6,7 +6,8 @@ activation dynamics. This module solves the whole cycle at once by direct colloc
 Ipopt), as De Groote et al. (2016) did for the muscle redundancy problem:
 
     minimise   (1/T) ∫₀ᵀ [ Σ_i e_i(t)² + Σ_k u_k(t)² + Σ_j (r_j(t)/r_opt)² ] dt
-    subject to Σ_i R_ij (a_i F^act_i + F^pas_i) + (F_opt Aᵀ u)_j + r_j = M_j     (every node, j = hip, knee)
+    subject to Σ_i R_ij (a_i F^act_i + F^pas_i) + (F_opt Aᵀ u)_j + r_j = M_j     (every node, every solved
+                                                                                 coordinate j: hip, knee[, ankle, …])
                ȧ_i = f(e_i, a_i)                                                  (activation dynamics)
                a(0) = a(T)                                                        (periodic gait cycle)
                e, a ∈ [a_min, 1],  |u_k| ≤ u_max,k,  r free.
@@ -75,18 +76,19 @@ DYNAMICS_TOL = 1e-7
 
 @dataclass(frozen=True)
 class DynamicSolution:
-    """Solution over one gait cycle at the N collocation nodes. Shapes (N, m), (N, k), (N, 2), (N,).
+    """Solution over one gait cycle at the N collocation nodes. Shapes (N, m), (N, k), (N, j), (N,)
+    (j = the solved coordinates: 2 hip + knee, 3 with the ankle, …).
 
     The first seven fields mirror :class:`solver.static_opt.QPSolution`.
     """
 
     activation: np.ndarray          #: a (N, m) state
     control: np.ndarray             #: u (N, k) actuator controls (τ = F_opt u); k = 0 if unassisted
-    reserve_nm: np.ndarray          #: r (N, 2) N·m
+    reserve_nm: np.ndarray          #: r (N, j) N·m
     residual_nm: np.ndarray         #: (N,) max |moment balance| per node (N·m)
     iterations: np.ndarray          #: (N,) Ipopt iterations of the (single) cycle solve, per node
     converged: np.ndarray           #: (N,) bool: solver success and both residuals within tolerance
-    multipliers: np.ndarray | None  #: (N, 2) moment-balance multipliers in the static convention (2 r/r_opt²)
+    multipliers: np.ndarray | None  #: (N, j) moment-balance multipliers in the static convention (2 r/r_opt²)
     excitation: np.ndarray          #: e (N, m) control
     objective: float                #: (1/T) ∫ (Σe² + Σu² + Σ(r/r_opt)²) dt, i.e. mean over nodes
     solver_status: str              #: Ipopt's return status, e.g. 'Solve_Succeeded'
@@ -133,24 +135,24 @@ def activation_rate_1_s(excitation, activation, activation_time_constant_s: floa
 
 
 @functools.lru_cache(maxsize=32)
-def _build(n: int, m: int, k: int, model: str, periodic: bool, max_iter: int):
-    """The parametric NLP of one problem size (built once, reused for every trial × configuration)."""
+def _build(n: int, m: int, k: int, model: str, periodic: bool, max_iter: int, j: int = 2):
+    """The parametric NLP of one problem size (built once, reused for every trial × configuration):
+    n nodes, m muscles, k actuators, j solved coordinates (hip, knee[, ankle, …])."""
     import casadi as ca
     a = ca.SX.sym("a", m, n)
     e = ca.SX.sym("e", m, n)
     u = ca.SX.sym("u", k, n)
-    r = ca.SX.sym("r", 2, n)
-    b_hip = ca.SX.sym("b_hip", m, n)        # R_i,hip F^act_i (m) per node
-    b_knee = ca.SX.sym("b_knee", m, n)
-    d = ca.SX.sym("d", 2, n)                # M − Rᵀ F^pas (N·m)
-    g_act = ca.SX.sym("g_act", 2, k)        # F_opt Aᵀ
+    r = ca.SX.sym("r", j, n)
+    b = [ca.SX.sym(f"b{q}", m, n) for q in range(j)]   # R_iq F^act_i (m) per node, one per coordinate q
+    d = ca.SX.sym("d", j, n)                # M − Rᵀ F^pas (N·m)
+    g_act = ca.SX.sym("g_act", j, k)        # F_opt Aᵀ
     h = ca.SX.sym("h")                      # node spacing (s)
     tau_a = ca.SX.sym("tau_a")
     tau_d = ca.SX.sym("tau_d")
     smooth = ca.SX.sym("b")
     w_r = ca.SX.sym("w_r")                  # 1 / r_opt²
 
-    moment = ca.vertcat(ca.sum1(b_hip * a), ca.sum1(b_knee * a)) + r - d
+    moment = ca.vertcat(*[ca.sum1(bq * a) for bq in b]) + r - d
     if k:
         moment = moment + ca.mtimes(g_act, u)
     rate = activation_rate_1_s(e, a, tau_a, tau_d, model, smooth)
@@ -160,7 +162,7 @@ def _build(n: int, m: int, k: int, model: str, periodic: bool, max_iter: int):
         dyn = dyn[:, 1:]
     cost = (ca.sumsqr(e) + ca.sumsqr(u) + w_r * ca.sumsqr(r)) / n
     x = ca.vertcat(ca.vec(a), ca.vec(e), ca.vec(u), ca.vec(r))
-    p = ca.vertcat(ca.vec(b_hip), ca.vec(b_knee), ca.vec(d), ca.vec(g_act), h, tau_a, tau_d, smooth, w_r)
+    p = ca.vertcat(*[ca.vec(bq) for bq in b], ca.vec(d), ca.vec(g_act), h, tau_a, tau_d, smooth, w_r)
     g = ca.vertcat(ca.vec(moment), ca.vec(dyn))
     opts = {
         "print_time": False,
@@ -197,14 +199,16 @@ def solve_cycle(
 
     Parameters
     ----------
-    moment_arm_m : (n, m, 2) moment arms (m) about (hip_flexion, knee_angle), OpenSim sign.
+    moment_arm_m : (n, m, j) moment arms (m) about the j solved coordinates (hip_flexion, knee_angle
+        and, for the ankle variant, ankle_angle: the model variant's ``dofs``), OpenSim sign.
     active_force_n : (n, m) muscle force per unit activation (N).
     passive_force_n : (n, m) passive muscle force (N).
-    joint_moment_nm : (n, 2) measured net joint moments (N·m).
+    joint_moment_nm : (n, j) measured net joint moments (N·m), the same coordinates.
         The n frames are at phase i/n of one gait cycle; they are resampled to ``n_nodes`` nodes
         (default 100) by periodic linear interpolation if n differs.
-    actuator_map : (2, 2) ∂φ/∂q of the device (rows actuators), or None (unassisted).
-    control_bound : (2,) upper bound of |u| per actuator (1 = ideal, T/F_opt if limited); default 1.
+    actuator_map : (k, j) ∂φ/∂q of the device (rows actuators, columns the solved coordinates; a
+        hip–knee device has zero columns at the other coordinates), or None (unassisted).
+    control_bound : (k,) upper bound of |u| per actuator (1 = ideal, T/F_opt if limited); default 1.
     cycle_duration_s : stride time T (s).
     activation_time_constant_s, deactivation_time_constant_s : τ_act, τ_deact (s).
     periodic : impose a(0) = a(T) (otherwise a(0) is free).
@@ -221,12 +225,12 @@ def solve_cycle(
     fa = np.asarray(active_force_n, float)
     fp = np.asarray(passive_force_n, float)
     M = np.asarray(joint_moment_nm, float)
-    if R.ndim != 3 or R.shape[2] != 2:
-        raise ValueError(f"moment_arm_m: expected shape (n, m, 2), got {R.shape}")
-    n_in, m, _ = R.shape
-    if fa.shape != (n_in, m) or fp.shape != (n_in, m) or M.shape != (n_in, 2):
+    if R.ndim != 3 or R.shape[2] < 1:
+        raise ValueError(f"moment_arm_m: expected shape (n, m, j), got {R.shape}")
+    n_in, m, nj = R.shape
+    if fa.shape != (n_in, m) or fp.shape != (n_in, m) or M.shape != (n_in, nj):
         raise ValueError(f"active_force_n {fa.shape}, passive_force_n {fp.shape}, joint_moment_nm {M.shape}: "
-                         f"expected ({n_in}, {m}), ({n_in}, {m}), ({n_in}, 2)")
+                         f"expected ({n_in}, {m}), ({n_in}, {m}), ({n_in}, {nj})")
     for name, arr in (("moment_arm_m", R), ("active_force_n", fa), ("passive_force_n", fp), ("joint_moment_nm", M)):
         if not np.all(np.isfinite(arr)):
             bad = np.argwhere(~np.isfinite(arr))[0]
@@ -251,13 +255,13 @@ def solve_cycle(
 
     if actuator_map is None:
         k = 0
-        A = np.zeros((0, 2))
+        A = np.zeros((0, nj))
         ub = np.zeros(0)
     else:
         A = np.asarray(actuator_map, float)
-        if A.shape != (2, 2):
-            raise ValueError(f"actuator_map: expected shape (2, 2), got {A.shape}")
-        k = 2
+        if A.ndim != 2 or A.shape[1] != nj or A.shape[0] < 1:
+            raise ValueError(f"actuator_map: expected shape (k, {nj}) (actuators × solved coordinates), got {A.shape}")
+        k = A.shape[0]
         ub = np.asarray(control_bound if control_bound is not None else np.ones(k), float)
         if ub.shape != (k,) or np.any(~np.isfinite(ub)) or np.any(ub < 0):
             raise ValueError(f"control_bound: expected {k} finite bounds ≥ 0, got {ub!r}")
@@ -267,19 +271,18 @@ def solve_cycle(
                           actuator_optimal_force_nm=actuator_optimal_force_nm,
                           reserve_optimal_force_nm=reserve_optimal_force_nm, min_activation=min_activation)
 
-    solver, n_g = _build(n, m, k, activation_model, bool(periodic), int(max_iter))
+    solver, n_g = _build(n, m, k, activation_model, bool(periodic), int(max_iter), nj)
     h = cycle_duration_s / n
-    b_hip = (R[:, :, 0] * fa).T                              # (m, n)
-    b_knee = (R[:, :, 1] * fa).T
-    d = (M - np.einsum("nij,ni->nj", R, fp)).T               # (2, n)
-    g_act = actuator_optimal_force_nm * A.T                  # (2, k)
-    p = np.concatenate([b_hip.ravel("F"), b_knee.ravel("F"), d.ravel("F"), g_act.ravel("F"),
+    b = [(R[:, :, q] * fa).T.ravel("F") for q in range(nj)]  # R_iq F^act_i, (m, n) per coordinate
+    d = (M - np.einsum("nij,ni->nj", R, fp)).T               # (j, n)
+    g_act = actuator_optimal_force_nm * A.T                  # (j, k)
+    p = np.concatenate([*b, d.ravel("F"), g_act.ravel("F"),
                         [h, activation_time_constant_s, deactivation_time_constant_s, smoothing,
                          1.0 / reserve_optimal_force_nm ** 2]])
     nm_, nk = m * n, k * n
     # u is vec'd column-major from (k, n): index = node·k + actuator, hence np.tile.
-    lbx = np.concatenate([np.full(2 * nm_, min_activation), np.tile(-ub, n), np.full(2 * n, -np.inf)])
-    ubx = np.concatenate([np.ones(2 * nm_), np.tile(ub, n), np.full(2 * n, np.inf)])
+    lbx = np.concatenate([np.full(2 * nm_, min_activation), np.tile(-ub, n), np.full(nj * n, -np.inf)])
+    ubx = np.concatenate([np.ones(2 * nm_), np.tile(ub, n), np.full(nj * n, np.inf)])
     if warm_start is None:
         x0 = np.concatenate([static.activation.T.ravel("F"), static.activation.T.ravel("F"),
                              static.control.T.ravel("F"), static.reserve_nm.T.ravel("F")])
@@ -298,9 +301,9 @@ def solve_cycle(
     act = x[:nm_].reshape((m, n), order="F").T
     exc = x[nm_:2 * nm_].reshape((m, n), order="F").T
     ctl = x[2 * nm_:2 * nm_ + nk].reshape((k, n), order="F").T
-    res = x[2 * nm_ + nk:].reshape((2, n), order="F").T
+    res = x[2 * nm_ + nk:].reshape((nj, n), order="F").T
     # Residuals recomputed in numpy (independently of CasADi's constraint evaluation).
-    q_act = ctl @ g_act.T if k else np.zeros((n, 2))
+    q_act = ctl @ g_act.T if k else np.zeros((n, nj))
     mom = np.einsum("ni,nij->nj", act * fa + fp, R) + q_act + res - M
     residual = np.abs(mom).max(axis=1)
     rate = activation_rate_1_s(exc, act, activation_time_constant_s, deactivation_time_constant_s,
@@ -315,7 +318,7 @@ def solve_cycle(
     return DynamicSolution(
         activation=act, control=ctl, reserve_nm=res, residual_nm=residual,
         iterations=np.full(n, int(stats.get("iter_count", -1))), converged=converged,
-        multipliers=-n * lam_g[:2 * n].reshape((2, n), order="F").T,
+        multipliers=-n * lam_g[:nj * n].reshape((nj, n), order="F").T,
         excitation=exc, objective=objective, solver_status=status, solve_time_s=elapsed,
         dynamics_residual=dyn, phase=np.arange(n) / n, activation_model=activation_model,
     )

@@ -1010,16 +1010,22 @@ class MuscleModel:
         return rec.finish()
 
     def interaction_forces_mujoco(self, hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s,
-                                  hip_acc_rad_s2, knee_acc_rad_s2, body_force_world_n=None) -> np.ndarray:
+                                  hip_acc_rad_s2, knee_acc_rad_s2, body_force_world_n=None, *,
+                                  ankle_rad=None, ankle_speed_rad_s=None, ankle_acc_rad_s2=None) -> np.ndarray:
         """REFERENCE (for tests and validation, not the production path): MuJoCo's own recursive
         Newton–Euler (``mj_rnePostConstraint``) force that each leg body's parent exerts on the
         body's subtree, (n, B, 3) N in the world frame, with the pelvis fixed (no pelvis motion),
         the prescribed hip/knee motion (the knee's coupled coordinates moving along their
         polynomials, their accelerations by the chain rule) and optional external forces
         ``body_force_world_n`` (n, B, 3) applied at the bodies' centres of mass. No muscle forces.
+        The ankle variant also needs the ankle's motion (``ankle_rad``, rad/s, rad/s²; else the
+        ankle is held at the variant's angle).
         """
         mujoco = _mujoco()
         hip, knee, hs, ks = self._check_inputs(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s)
+        ankle, ank_s = self._check_ankle(ankle_rad, ankle_speed_rad_s, hip.size)
+        ank_a = None if ankle is None else np.asarray(
+            0.0 if ankle_acc_rad_s2 is None else ankle_acc_rad_s2, float) * np.ones_like(hip)
         ha = np.asarray(hip_acc_rad_s2, float) * np.ones_like(hip)
         ka = np.asarray(knee_acc_rad_s2, float) * np.ones_like(hip)
         st = self._path_structure()
@@ -1043,6 +1049,9 @@ class MuscleModel:
             d.qvel[self._kc_ydof] = slope * ks[k]
             d.qacc[self._hip_dof], d.qacc[self._knee_dof] = ha[k], ka[k]
             d.qacc[self._kc_ydof] = slope * ka[k] + curv * ks[k] ** 2
+            if ankle is not None:
+                d.qpos[self._ankle_qadr] = ankle[k]
+                d.qvel[self._ankle_dof], d.qacc[self._ankle_dof] = ank_s[k], ank_a[k]
             d.xfrc_applied[:] = 0.0
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)

@@ -25,6 +25,24 @@ from . import reactions as R
 from .model import MuscleModel, PathGeometry
 
 
+def _ankle(model: MuscleModel, trial: Trial):
+    """The trial's ankle angle (rad, (n,)) when the model solves the ankle, else None (the ankle is
+    held at the variant's angle). The trial must be the one the variant solved
+    (``simulate.trial_for_variant``: with the estimated ankle where the data has none)."""
+    if not model.spec.has_ankle:
+        return None
+    if trial.ankle_angle_rad is None:
+        raise ValueError(f"variant {model.variant} solves the ankle: pass the trial with its ankle "
+                         "(solver.simulate.trial_for_variant)")
+    return np.asarray(trial.ankle_angle_rad, float)
+
+
+def set_posture(model: MuscleModel, trial: Trial, k: int) -> None:
+    """Set the model's posture to frame k of the trial (hip, knee and, in the ankle variant, ankle)."""
+    ankle = _ankle(model, trial)
+    model._set_posture(trial.hip_flexion_rad[k], trial.knee_angle_rad[k], None if ankle is None else ankle[k])
+
+
 def mujoco_rne_difference_n(model: MuscleModel, trial: Trial, path: PathGeometry) -> tuple[float, float]:
     """(max |ours − MuJoCo|, max |MuJoCo|) over frames, joints and axes, N (world frame)."""
     same = dataclasses.replace(trial, body_mass_kg=path.model_mass_kg)
@@ -32,8 +50,12 @@ def mujoco_rne_difference_n(model: MuscleModel, trial: Trial, path: PathGeometry
     ext = np.zeros((trial.n_frames, len(path.bodies), 3))
     ext[:, path.bodies.index(R.GRF_BODY)] = ours.grf_world_n
     acc = [R.periodic_second_derivative(q, trial.cycle_duration_s) for q in (trial.hip_flexion_rad, trial.knee_angle_rad)]
+    ankle = _ankle(model, trial)
+    kw = {} if ankle is None else dict(
+        ankle_rad=ankle, ankle_speed_rad_s=trial.ankle_angle_speed_rad_s,
+        ankle_acc_rad_s2=R.periodic_second_derivative(ankle, trial.cycle_duration_s))
     ref = model.interaction_forces_mujoco(trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s,
-                                          trial.knee_angle_speed_rad_s, acc[0], acc[1], ext)
+                                          trial.knee_angle_speed_rad_s, acc[0], acc[1], ext, **kw)
     jb = [path.bodies.index(R.DISTAL_BODY[j]) for j in R.JOINTS]
     return float(np.abs(ours.intersegmental_world_n - ref[:, jb]).max()), float(np.abs(ref[:, jb]).max())
 
@@ -65,7 +87,7 @@ def virtual_work_residual_nm(model: MuscleModel, trial: Trial, path: PathGeometr
     jacp = np.zeros((3, m.nv))
     worst = 0.0
     for k in range(0, trial.n_frames, step):
-        model._set_posture(trial.hip_flexion_rad[k], trial.knee_angle_rad[k])
+        set_posture(model, trial, k)
         data.qpos[:] = model._data.qpos
         mujoco.mj_kinematics(m, data)
         mujoco.mj_comPos(m, data)
@@ -109,7 +131,7 @@ def single_muscle_hand_residual_n(model: MuscleModel, trial: Trial, path: PathGe
                      for jj, j in enumerate(R.JOINTS)}
     worst = 0.0
     for k in frames:
-        model._set_posture(trial.hip_flexion_rad[k], trial.knee_angle_rad[k])
+        set_posture(model, trial, k)
         data.qpos[:] = model._data.qpos
         mujoco.mj_kinematics(m, data)
         pos = data.site_xpos[sites]

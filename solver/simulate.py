@@ -130,9 +130,6 @@ class SolverOptions:
         from .model import VARIANTS
 
         # (an OpenSim model's variant name 'opensim:…' is not a MyoLeg variant: checked where it is built)
-        if self.mode == "dynamic" and self.variant in VARIANTS and VARIANTS[self.variant].has_ankle:
-            raise ValueError(f"{where('variant')} {self.variant!r} solves the ankle: the dynamic mode "
-                             "(solver.dynamic_opt) balances hip and knee only; use --mode static")
         if self.mode == "dynamic" and self.variant in VARIANTS and VARIANTS[self.variant].force_model != "mujoco":
             raise ValueError(f"{where('variant')} {self.variant!r} uses the Rajagopal model's muscle forces: the "
                              "dynamic mode's collocation has MuJoCo's muscle curves only; use --mode static")
@@ -328,6 +325,56 @@ def trial_for_variant(trial: Trial, variant: str) -> Trial:
     return trial
 
 
+def coordinate_arrays(trial: Trial, dofs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(angles rad, speeds rad/s, net joint moments N·m), each (n, j), of the trial at the solved
+    coordinates ``dofs`` (a model variant's ``dofs``, in that order; ``Trial.coordinate``). A
+    coordinate the trial lacks is a DataError naming it (use :func:`trial_for_variant` first: it
+    adds the estimated ankle and frontal hip)."""
+    cols = []
+    for dof in dofs:
+        row = trial.coordinate(dof)
+        for what, v in zip(("angle", "speed", "moment"), row):
+            if v is None:
+                from exopareto.datasets.errors import DataError
+
+                raise DataError(f"trial {trial.key} has no {dof} {what}: the model variant solves {dof!r}",
+                                field=dof)
+        cols.append([np.asarray(v, float) for v in row])
+    return tuple(np.stack([c[i] for c in cols], axis=1) for i in range(3))
+
+
+#: The coordinates the devices act on (columns of devices.actuator_jacobian), the data's names.
+DEVICE_COORDINATES = ("hip_flexion", "knee_angle")
+
+
+def coordinate_maps(maps: np.ndarray, dofs) -> np.ndarray:
+    """Device actuator maps (c, k, 2) about (hip_flexion, knee_angle) → (c, k, j) about the solved
+    coordinates ``dofs``: the devices act on hip and knee only, every other column is 0."""
+    maps = np.asarray(maps, float)
+    dofs = tuple(dofs)
+    if dofs == DEVICE_COORDINATES:
+        return maps
+    out = np.zeros(maps.shape[:-1] + (len(dofs),))
+    for col, dof in enumerate(DEVICE_COORDINATES):
+        out[..., dofs.index(dof)] = maps[..., col]
+    return out
+
+
+def model_inputs(trial: Trial, variant: str = DEFAULT_VARIANT, *, speeds: bool = True) -> tuple[Trial, tuple, dict]:
+    """(the trial as the variant solves it, positional and keyword arguments of
+    ``get_model(variant).geometry``): hip and knee angles (rad) and speeds (rad/s; zeros with
+    ``speeds=False``), and the ankle's and frontal hip's where the variant solves them — the one place that maps a trial
+    onto the model's inputs, for callers and tests that evaluate the geometry themselves."""
+    trial = trial_for_variant(trial, variant)
+    zero = np.zeros(trial.n_frames)
+    args = (trial.hip_flexion_rad, trial.knee_angle_rad,
+            trial.hip_flexion_speed_rad_s if speeds else zero, trial.knee_angle_speed_rad_s if speeds else zero)
+    kw = _ankle_kwargs(trial, variant)
+    if not speeds:
+        kw = {k: (zero if k.endswith("_speed_rad_s") else v) for k, v in kw.items()}
+    return trial, args, kw
+
+
 def _ankle_kwargs(trial: Trial, variant: str) -> dict:
     """The model geometry's inputs beyond hip flexion and knee: the ankle and the frontal hip, where
     the variant solves them (none for the sagittal hip–knee variants)."""
@@ -381,15 +428,17 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
     geo = geometry.geo
     c = len(configs)
     m = len(params.names)
-    nj = geo.moment_arm_m.shape[2]
-    # every solved coordinate's moment is balanced (ankle, frontal hip: no device acts on them)
-    M = np.stack([trial.coordinate(dof)[2] for dof in get_model(options.variant).dofs], axis=1)   # (n, j)
-    if M.shape[1] != nj:
-        raise ValueError(f"variant {options.variant}: {M.shape[1]} coordinates but moment arms about {nj}")
-    qdot = np.stack([trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s], axis=1)
+    dofs = get_model(options.variant).dofs
+    # every solved coordinate's moment is balanced (the ankle's too: no device acts on it)
+    _, _, M = coordinate_arrays(trial, dofs)                                     # (n, j)
+    nj = M.shape[1]
+    if geo.moment_arm_m.shape[2] != nj:
+        raise ValueError(f"geometry has {geo.moment_arm_m.shape[2]} coordinates, variant {options.variant} "
+                         f"solves {nj} ({', '.join(dofs)})")
+    qdot = np.stack([trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s], axis=1)   # the actuated ones
     maps, bounds, dev_maps = _control_bounds(configs, options.actuator_optimal_force_nm, options.ideal_cost)
-    # the devices' generalized forces on the solved coordinates: hip and knee only (ankle column 0)
-    maps_q = maps if nj == 2 else np.concatenate([maps, np.zeros((c, 2, nj - 2))], axis=2)
+    # the devices' generalized forces on the solved coordinates: hip and knee only (other columns 0)
+    maps_q = coordinate_maps(maps, dofs)
     # Activation-independent force: passive elastic + fibre damping (docs/solver.md "Fibre damping").
     damping_n = trial_damping_force_n(geo, options)                              # (n, m) N or None
     passive_n = geo.passive_force_n if damping_n is None else geo.passive_force_n + damping_n
@@ -405,9 +454,9 @@ def simulate_trial(trial: Trial, configs: list[Configuration], options: SolverOp
         excitation = act                      # static optimisation: no activation dynamics
     else:
         if options.tendon == "compliant":
-            sol = _solve_dynamic_compliant(trial, geo, M, maps, bounds, options)
+            sol = _solve_dynamic_compliant(trial, geo, M, maps_q, bounds, options)
         else:
-            sol = _solve_dynamic(trial, geo, M, maps, bounds, options, passive_n)
+            sol = _solve_dynamic(trial, geo, M, maps_q, bounds, options, passive_n)
         act = sol.activation.reshape(c, n, m)
         excitation = sol.excitation.reshape(c, n, m)
     tau_solve = sol.control.reshape(c, n, 2) * options.actuator_optimal_force_nm
@@ -662,8 +711,7 @@ def cycle_energy_j_per_kg(res: TrialResults, geometry: TrialGeometry, options: S
     geo = geometry.geo
     model = get_model(options.variant)
     v = geo.norm_fiber_velocity * np.asarray(model.optimal_fiber_length_m, float)[None]     # (n, m) m/s
-    # every solved coordinate's speed (res.trial is the trial the variant solved)
-    qdot = np.stack([trial.coordinate(dof)[1] for dof in model.dofs], axis=1)                 # (n, j)
+    _, qdot, _ = coordinate_arrays(trial, model.dofs)      # (n, j); res.trial is the trial it solved
     damp = trial_damping_force_n(geo, options)
     damp = np.zeros_like(v) if damp is None else damp
     device = scale * (res.power_w.sum(axis=2)).sum(axis=1)

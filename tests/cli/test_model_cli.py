@@ -5,15 +5,15 @@ from __future__ import annotations
 import json
 
 from exopareto.cli import main
-from exopareto.solver.model import get_model
+from exopareto.solver.model import DEFAULT_VARIANT, get_model
 
 
 def test_model_info_json(capsys):
     assert main(["model", "info", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    model = get_model("sagittal_hk")
-    assert out["model"] == "sagittal_hk"
-    assert out["dofs"] == ["hip_flexion", "knee_angle"]
+    model = get_model(DEFAULT_VARIANT)                 # `model info` describes the default variant
+    assert out["model"] == DEFAULT_VARIANT
+    assert out["dofs"] == list(model.dofs) and out["dofs"][:2] == ["hip_flexion", "knee_angle"]
     assert out["muscles"] == list(model.muscles)
     assert set(out["moment_arms_m"]) == set(model.muscles)
     assert out["moment_arms_m"]["vasint"]["knee"] < 0 < out["moment_arms_m"]["iliacus"]["hip"]

@@ -88,11 +88,12 @@ def test_trial_geometry_isometric_forces_equal_a_zero_speed_geometry(data_dir):
     exactly those of a full geometry evaluation at zero angular speeds, as computed before."""
     import numpy as np
 
-    from exopareto.solver.model import get_model
-    from exopareto.solver.simulate import trial_geometry
+    from exopareto.solver.model import DEFAULT_VARIANT, get_model
+    from exopareto.solver.simulate import model_inputs, trial_geometry
 
     (t,) = bonab2021.load_trials(data_dir, n_frames=500, keys=[PICK[1]])
     g = trial_geometry(t)
-    zero = get_model("sagittal_hk").geometry(t.hip_flexion_rad, t.knee_angle_rad, np.zeros(t.n_frames), np.zeros(t.n_frames))
+    _, args, kw = model_inputs(t, DEFAULT_VARIANT, speeds=False)     # every coordinate at zero speed
+    zero = get_model(DEFAULT_VARIANT).geometry(*args, **kw)
     assert np.array_equal(g.iso_active_force_n, zero.active_force_n)
     assert np.array_equal(g.geo.length_m, zero.length_m) and g.time_s > 0

@@ -12,8 +12,9 @@ from exopareto.solver.dynamic_compliant import (TENDON_C2, MuJoCoMuscles, mujoco
                                                  tendon_length_norm)
 from exopareto.solver.dynamic_opt import solve_cycle
 from exopareto.solver.grid import standard_grid
-from exopareto.solver.model import get_model
-from exopareto.solver.simulate import SolverOptions, cycle_energy_j_per_kg, simulate_trial, trial_geometry
+from exopareto.solver.model import DEFAULT_VARIANT, get_model
+from exopareto.solver.simulate import (SolverOptions, coordinate_arrays, coordinate_maps, cycle_energy_j_per_kg,
+                                       simulate_trial, trial_for_variant, trial_geometry)
 
 N = 20
 
@@ -21,6 +22,7 @@ N = 20
 @pytest.fixture(scope="module")
 def case():
     t = next(t for t in bonab2021.load_trials(n_frames=N) if t.key == ("05", 1, "noload"))
+    t = trial_for_variant(t, DEFAULT_VARIANT)          # the default variant's coordinates (the ankle's too)
     return t, trial_geometry(t), get_model()
 
 
@@ -46,7 +48,8 @@ def test_stiff_tendon_limit_is_the_rigid_solve(case):
     t, g, model = case
     geo = g.geo
     mu = MuJoCoMuscles.from_model(model, 0.0)
-    M = np.stack([t.hip_moment_nm, t.knee_moment_nm], 1)
+    M = coordinate_arrays(t, model.dofs)[2]                          # (n, j) every solved coordinate
+    ideal = coordinate_maps(np.eye(2)[None], model.dofs)[0]           # (2, j): the device on hip and knee
     kt = 1e5
     comp = mu.compliant
     ls_eff = np.where(comp, mu.tendon_slack_length_m * (TENDON_C2 + np.log(0.25 / 0.2) / kt), mu.tendon_slack_length_m)
@@ -54,9 +57,9 @@ def test_stiff_tendon_limit_is_the_rigid_solve(case):
     fl, fv, fp = mujoco_curves((geo.length_m - ls_eff) / mu.optimal_fiber_length_m, vn, mu.lmin, mu.lmax,
                                mu.fpmax, mu.fvmax)
     f0 = mu.max_isometric_force_n
-    rigid = solve_cycle(geo.moment_arm_m, f0 * fl * fv, f0 * fp, M, np.eye(2), np.ones(2),
+    rigid = solve_cycle(geo.moment_arm_m, f0 * fl * fv, f0 * fp, M, ideal, np.ones(2),
                         cycle_duration_s=t.cycle_duration_s, n_nodes=N)
-    sol = solve_cycle_compliant(geo.moment_arm_m, geo.length_m, geo.velocity_m_s, M, mu, np.eye(2), np.ones(2),
+    sol = solve_cycle_compliant(geo.moment_arm_m, geo.length_m, geo.velocity_m_s, M, mu, ideal, np.ones(2),
                                 cycle_duration_s=t.cycle_duration_s, tendon_stiffness=kt)
     assert sol.converged.all(), sol.solver_status
     assert np.abs(sol.activation - rigid.activation).max() < 2e-3
@@ -70,7 +73,7 @@ def test_compliant_grid_on_real_data(case):
     res = simulate_trial(t, configs, opts, geometry=g)
     assert res.converged.all()
     # the moments balance with the tendon forces at every node
-    q = res.torque_nm[1]
+    q = coordinate_maps(res.torque_nm[1][:, None, :], model.dofs)[:, 0]     # ideal mono: Q = τ (hip, knee; 0 elsewhere)
     np.testing.assert_allclose(res.muscle_moment_nm[1] + q + res.reserve_nm[1], res.joint_moment_nm, atol=1e-6)
     assert np.all(res.force_n >= -1e-9)                                       # a tendon cannot push
     # energy: device + musculotendon + reserve work = net joint work (tendon elastic energy is periodic)

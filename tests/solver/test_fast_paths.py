@@ -10,8 +10,9 @@ import pytest
 from exopareto.datasets import bonab2021
 from exopareto.solver import build, metabolics, static_opt
 from exopareto.solver.grid import standard_grid
-from exopareto.solver.model import get_model
-from exopareto.solver.simulate import SolverOptions, _control_bounds, muscle_parameters, trial_geometry
+from exopareto.solver.model import DEFAULT_VARIANT, get_model
+from exopareto.solver.simulate import (SolverOptions, _control_bounds, coordinate_arrays, coordinate_maps,
+                                       muscle_parameters, trial_for_variant, trial_geometry)
 
 KEY = ("12", 1, "loaded")
 
@@ -19,7 +20,15 @@ KEY = ("12", 1, "loaded")
 @pytest.fixture(scope="module")
 def trial(data_dir):
     (t,) = bonab2021.load_trials(data_dir, n_frames=500, keys=[KEY])
-    return t
+    return trial_for_variant(t, DEFAULT_VARIANT)
+
+
+def _moments_and_maps(trial, configs):
+    """Net moments (n, j) of the default variant's solved coordinates and the configurations' maps
+    (c, 2, j) about them, with their bounds (c, 2)."""
+    dofs = get_model(DEFAULT_VARIANT).dofs
+    maps, bounds, _ = _control_bounds(configs, 1000.0)
+    return coordinate_arrays(trial, dofs)[2], coordinate_maps(maps, dofs), bounds
 
 
 @pytest.fixture(scope="module")
@@ -33,9 +42,8 @@ def test_solve_configurations_equals_tiled_solve_frames(trial, geometry):
     converges within a handful of Newton iterations (the line search on φ')."""
     geo = geometry.geo
     configs = standard_grid()[:20]
-    maps, bounds, _ = _control_bounds(configs, 1000.0)
+    M, maps, bounds = _moments_and_maps(trial, configs)
     c, n = len(configs), trial.n_frames
-    M = np.stack([trial.hip_moment_nm, trial.knee_moment_nm], 1)
     fast = static_opt.solve_configurations(geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M, maps, bounds)
 
     def tile(a):
@@ -188,8 +196,7 @@ def test_reference_shortcut_equals_solving_every_frame(trial, geometry):
     reductions may sum in another order for another batch width)."""
     geo = geometry.geo
     configs = standard_grid()
-    maps, bounds, _ = _control_bounds(configs, 1000.0)
-    M = np.stack([trial.hip_moment_nm, trial.knee_moment_nm], 1)
+    M, maps, bounds = _moments_and_maps(trial, configs)
     args = (geo.moment_arm_m, geo.active_force_n, geo.passive_force_n, M)
     plain = static_opt.solve_configurations(*args, maps, bounds)
     cache: dict = {}

@@ -11,9 +11,9 @@ from exopareto.datasets import bonab2021
 from exopareto.datasets.errors import DataError
 from exopareto.solver import devices, muscle
 from exopareto.solver.grid import standard_grid
-from exopareto.solver.model import get_model
+from exopareto.solver.model import DEFAULT_VARIANT, get_model
 from exopareto.solver.simulate import (SolverOptions, cycle_energy_j_per_kg, damping_coefficients,
-                                       muscle_model_label, simulate_trial, trial_geometry)
+                                       coordinate_maps, muscle_model_label, simulate_trial, trial_geometry)
 
 
 def test_damping_force_matches_hand_calculation():
@@ -138,14 +138,14 @@ def test_store_report_and_app_name_the_muscle_model(tmp_path):
     assert json.loads(prov["solver_options"])["fiber_damping"] == "millard"
     grid = load_grid(db, "exopareto")
     label = muscle_model(grid.provenance)
-    assert label.startswith("sagittal_hk, Millard fibre damping") and "rigid tendon" in label
+    assert label.startswith(f"{DEFAULT_VARIANT}, Millard fibre damping") and "rigid tendon" in label
     text = format_report(build_report(grid, Settings(), conditions=("noload",)))
     assert f"muscle model: {label}" in text.splitlines()[1]
     # a store written before the option existed: no damping, named so
     old = {k: v for k, v in grid.provenance.items() if k != "muscle_model"}
     old["solver_options"] = json.dumps({k: v for k, v in json.loads(old["solver_options"]).items()
                                         if k != "fiber_damping"})
-    assert muscle_model(old).startswith("sagittal_hk, no fibre damping")
+    assert muscle_model(old).startswith(f"{DEFAULT_VARIANT}, no fibre damping")
 
 
 def test_dynamic_mode_carries_the_damping_force():
@@ -164,6 +164,7 @@ def test_dynamic_mode_carries_the_damping_force():
     assert res.converged.all()
     q_dev = np.stack([devices.generalized_forces_nm(c.device, res.torque_nm[i]) if c.device != "none"
                       else np.zeros_like(res.torque_nm[i]) for i, c in enumerate(configs)])
+    q_dev = coordinate_maps(q_dev[..., None, :], model.dofs)[..., 0, :]   # hip, knee → every solved coordinate
     assert np.allclose(res.muscle_moment_nm + q_dev + res.reserve_nm, res.joint_moment_nm[None], atol=1e-6)
     undamped = simulate_trial(t, configs, dataclasses.replace(opts, fiber_damping="none"), geometry=geo)
     assert res.power_w[1].sum() > undamped.power_w[1].sum()      # the device overpowers the dampers

@@ -19,9 +19,11 @@ def cache_dir(tmp_path, monkeypatch):
 
 def _geometry_with(mj_model, monkeypatch, trial):
     monkeypatch.setattr(model_mod, "load_myolegs", lambda use_cache=None: (mj_model, "given"))
-    m = model_mod.MuscleModel()
-    return m.geometry(trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s,
-                      trial.knee_angle_speed_rad_s)
+    from exopareto.solver.simulate import model_inputs
+
+    m = model_mod.MuscleModel()                          # the default variant
+    _, args, kw = model_inputs(trial, m.variant)
+    return m.geometry(*args, **kw)
 
 
 def test_cache_written_once_reused_and_bit_identical(cache_dir, monkeypatch, data_dir):

@@ -23,22 +23,34 @@ from exopareto.datasets import bonab2021, grf as grf_data
 from exopareto.datasets.errors import DataError
 from exopareto.solver import reactions as R
 from exopareto.solver.grid import UNASSISTED, Configuration
-from exopareto.solver.model import get_model
-from exopareto.solver.simulate import SolverOptions, simulate_trial
+from exopareto.solver.model import DEFAULT_VARIANT, get_model
+from exopareto.solver.simulate import SolverOptions, simulate_trial, trial_for_variant
 
 N_FRAMES = 200
+#: the model the checks run on: the default variant (with the ankle variant the foot follows the
+#: trial's ankle angle and the ankle muscles' tensions enter the reactions)
+VARIANT = DEFAULT_VARIANT
+
+
+def _ankle_rad(model, tr):
+    return tr.ankle_angle_rad if model.spec.has_ankle else None
+
+
+def _set_posture(model, tr, k):
+    ankle = _ankle_rad(model, tr)
+    model._set_posture(tr.hip_flexion_rad[k], tr.knee_angle_rad[k], None if ankle is None else ankle[k])
 
 
 @pytest.fixture(scope="module")
 def real(data_dir):
     trials = bonab2021.load_trials(data_dir, n_frames=N_FRAMES)
-    model = get_model("sagittal_hk")
+    model = get_model(VARIANT)
     out = {}
     for key in (("05", 1, "noload"), ("07", 2, "loaded")):
-        tr = next(t for t in trials if t.key == key)
+        tr = trial_for_variant(next(t for t in trials if t.key == key), VARIANT)
         res = simulate_trial(tr, [UNASSISTED, Configuration("mono", "ideal"), Configuration("bi", "Cb", 50.0, 60.0)],
-                             SolverOptions(n_frames=N_FRAMES))
-        path = model.path_geometry(tr.hip_flexion_rad, tr.knee_angle_rad)
+                             SolverOptions(variant=VARIANT, n_frames=N_FRAMES))
+        path = model.path_geometry(tr.hip_flexion_rad, tr.knee_angle_rad, _ankle_rad(model, tr))
         out[key] = dict(trial=tr, res=res, path=path, geo=res.reaction_geometry)
     return model, out
 
@@ -64,8 +76,11 @@ def test_muscles_off_reaction_is_mujoco_newton_euler(real, key):
     ext = np.zeros((tr.n_frames, len(path.bodies), 3))
     ext[:, path.bodies.index(R.GRF_BODY)] = ours.grf_world_n
     acc = [R.periodic_second_derivative(q, tr.cycle_duration_s) for q in (tr.hip_flexion_rad, tr.knee_angle_rad)]
+    ankle = _ankle_rad(model, tr)
+    kw = {} if ankle is None else dict(ankle_rad=ankle, ankle_speed_rad_s=tr.ankle_angle_speed_rad_s,
+                                       ankle_acc_rad_s2=R.periodic_second_derivative(ankle, tr.cycle_duration_s))
     ref = model.interaction_forces_mujoco(tr.hip_flexion_rad, tr.knee_angle_rad, tr.hip_flexion_speed_rad_s,
-                                          tr.knee_angle_speed_rad_s, acc[0], acc[1], ext)
+                                          tr.knee_angle_speed_rad_s, acc[0], acc[1], ext, **kw)
     jb = [path.bodies.index(R.DISTAL_BODY[j]) for j in R.JOINTS]
     scale = np.abs(ref[:, jb]).max()
     assert scale > 300.0                     # a real load (stance GRF), not a vacuous zero
@@ -93,7 +108,7 @@ def test_single_muscle_against_hand_calculation(real, key):
         tension[:, i] = T
         _, muscle = R.joint_reactions(geo, tension)
         for k in frames:
-            model._set_posture(tr.hip_flexion_rad[k], tr.knee_angle_rad[k])
+            _set_posture(model, tr, k)
             data.qpos[:] = model._data.qpos
             mujoco.mj_kinematics(m, data)
             pos = data.site_xpos[sites]
@@ -134,7 +149,7 @@ def test_path_forces_do_the_virtual_work_of_the_tendon_jacobian(real):
     checked_wrap = 0
     n_sites = model._path_structure()["n_sites"]
     for k in range(0, tr.n_frames, 20):
-        model._set_posture(tr.hip_flexion_rad[k], tr.knee_angle_rad[k])
+        _set_posture(model, tr, k)
         data.qpos[:] = model._data.qpos
         mujoco.mj_kinematics(m, data)
         mujoco.mj_comPos(m, data)

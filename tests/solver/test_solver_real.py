@@ -10,8 +10,8 @@ from exopareto.datasets import bonab2021
 from exopareto.solver import devices
 from exopareto.solver.build import build_db
 from exopareto.solver.grid import standard_grid
-from exopareto.solver.model import get_model
-from exopareto.solver.simulate import SolverOptions, simulate_trial
+from exopareto.solver.model import DEFAULT_VARIANT, get_model
+from exopareto.solver.simulate import SolverOptions, coordinate_maps, simulate_trial
 from exopareto.solver.static_opt import solve_frames
 
 PICK = [("05", 1, "noload"), ("10", 2, "loaded")]
@@ -114,11 +114,12 @@ def test_sign_convention_ideal_device_takes_the_joint_moment(results):
     from > 0.95 to ≈ 0.945 at the knee; the exact balance M = muscles + device + reserves is checked.)"""
     for res in results:
         i = _idx(res, "mono", "ideal")
-        q = res.torque_nm[i]
-        M = res.joint_moment_nm
+        q = res.torque_nm[i]                     # mono: actuator torques = hip, knee generalized forces
+        M = res.joint_moment_nm                  # (n, j): every solved coordinate (the ankle's too)
         for j in range(2):
             assert np.corrcoef(q[:, j], M[:, j])[0, 1] > 0.9
-        np.testing.assert_allclose(res.muscle_moment_nm[i] + q + res.reserve_nm[i], M, atol=1e-6)
+        q_all = coordinate_maps(q[:, None, :], get_model(DEFAULT_VARIANT).dofs)[:, 0]   # 0 at the ankle
+        np.testing.assert_allclose(res.muscle_moment_nm[i] + q_all + res.reserve_nm[i], M, atol=1e-6)
         assert q[: len(q) // 10, 0].mean() < 0
 
 
@@ -158,7 +159,7 @@ def test_build_db_on_real_trials_answers_the_spec_sql(tmp_path):
     assert 10 < red < 90
     assert con.execute("SELECT count(*) FROM v_pareto_default WHERE on_front").fetchall()[0][0] >= 2
     prov = dict(con.execute("SELECT key, value FROM provenance WHERE source='exopareto'").fetchall())
-    assert prov["model_variant"] == "sagittal_hk" and len(prov["data_checksum_sha256"]) == 64
+    assert prov["model_variant"] == DEFAULT_VARIANT and len(prov["data_checksum_sha256"]) == 64
     con.close()
     before = db.stat().st_size
     build_db(db, trial_filter=lambda t: t.key in PICK, options=SolverOptions(n_frames=500))   # idempotent
