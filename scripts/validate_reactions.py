@@ -46,7 +46,7 @@ def physics(n_frames: int = 500, variant: str | None = None) -> list[str]:
     from exopareto.solver import reaction_checks as C
     from exopareto.solver.grid import UNASSISTED, Configuration
     from exopareto.solver.model import DEFAULT_VARIANT, get_model
-    from exopareto.solver.simulate import SolverOptions, simulate_trial, trial_for_variant
+    from exopareto.solver.simulate import SolverOptions, _path_kwargs, simulate_trial, trial_for_variant
 
     variant = variant or DEFAULT_VARIANT
     model = get_model(variant)   # with the ankle variant the foot (and the RNE reference) follow the ankle
@@ -57,7 +57,7 @@ def physics(n_frames: int = 500, variant: str | None = None) -> list[str]:
     for i, tr in enumerate(trials):
         tr = trial_for_variant(tr, variant)
         res = simulate_trial(tr, cfgs, SolverOptions(variant=variant, n_frames=n_frames))
-        path = model.path_geometry(tr.hip_flexion_rad, tr.knee_angle_rad, tr.ankle_angle_rad if model.spec.has_ankle else None)
+        path = model.path_geometry(tr.hip_flexion_rad, tr.knee_angle_rad, **_path_kwargs(tr, variant))
         d, s = C.mujoco_rne_difference_n(model, tr, path)
         rne, rne_scale = max(rne, d), max(rne_scale, s)
         d, s = C.newton_third_law_residual_n(res.reaction_geometry, res.force_n)

@@ -1011,7 +1011,10 @@ class MuscleModel:
 
     def interaction_forces_mujoco(self, hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s,
                                   hip_acc_rad_s2, knee_acc_rad_s2, body_force_world_n=None, *,
-                                  ankle_rad=None, ankle_speed_rad_s=None, ankle_acc_rad_s2=None) -> np.ndarray:
+                                  ankle_rad=None, ankle_speed_rad_s=None, ankle_acc_rad_s2=None,
+                                  hip_adduction_rad=None, hip_rotation_rad=None, hip_adduction_speed_rad_s=None,
+                                  hip_rotation_speed_rad_s=None, hip_adduction_acc_rad_s2=None,
+                                  hip_rotation_acc_rad_s2=None) -> np.ndarray:
         """REFERENCE (for tests and validation, not the production path): MuJoCo's own recursive
         Newton–Euler (``mj_rnePostConstraint``) force that each leg body's parent exerts on the
         body's subtree, (n, B, 3) N in the world frame, with the pelvis fixed (no pelvis motion),
@@ -1019,13 +1022,19 @@ class MuscleModel:
         polynomials, their accelerations by the chain rule) and optional external forces
         ``body_force_world_n`` (n, B, 3) applied at the bodies' centres of mass. No muscle forces.
         The ankle variant also needs the ankle's motion (``ankle_rad``, rad/s, rad/s²; else the
-        ankle is held at the variant's angle).
+        ankle is held at the variant's angle), the frontal-hip variant the hip adduction and
+        rotation motion (``hip_adduction_rad`` …, the same units; accelerations default to 0).
         """
         mujoco = _mujoco()
         hip, knee, hs, ks = self._check_inputs(hip_rad, knee_rad, hip_speed_rad_s, knee_speed_rad_s)
         ankle, ank_s = self._check_ankle(ankle_rad, ankle_speed_rad_s, hip.size)
         ank_a = None if ankle is None else np.asarray(
             0.0 if ankle_acc_rad_s2 is None else ankle_acc_rad_s2, float) * np.ones_like(hip)
+        frontal, fr_s = self._check_frontal(hip_adduction_rad, hip_rotation_rad, hip_adduction_speed_rad_s,
+                                            hip_rotation_speed_rad_s, hip.size)
+        fr_a = None if frontal is None else np.stack(
+            [np.asarray(0.0 if a is None else a, float) * np.ones_like(hip)
+             for a in (hip_adduction_acc_rad_s2, hip_rotation_acc_rad_s2)], axis=1)
         ha = np.asarray(hip_acc_rad_s2, float) * np.ones_like(hip)
         ka = np.asarray(knee_acc_rad_s2, float) * np.ones_like(hip)
         st = self._path_structure()
@@ -1052,6 +1061,9 @@ class MuscleModel:
             if ankle is not None:
                 d.qpos[self._ankle_qadr] = ankle[k]
                 d.qvel[self._ankle_dof], d.qacc[self._ankle_dof] = ank_s[k], ank_a[k]
+            if frontal is not None:
+                d.qpos[self._frontal_qadr] = frontal[k]
+                d.qvel[self._frontal_dof], d.qacc[self._frontal_dof] = fr_s[k], fr_a[k]
             d.xfrc_applied[:] = 0.0
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)

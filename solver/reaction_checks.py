@@ -25,22 +25,42 @@ from . import reactions as R
 from .model import MuscleModel, PathGeometry
 
 
-def _ankle(model: MuscleModel, trial: Trial):
-    """The trial's ankle angle (rad, (n,)) when the model solves the ankle, else None (the ankle is
-    held at the variant's angle). The trial must be the one the variant solved
-    (``simulate.trial_for_variant``: with the estimated ankle where the data has none)."""
-    if not model.spec.has_ankle:
-        return None
-    if trial.ankle_angle_rad is None:
-        raise ValueError(f"variant {model.variant} solves the ankle: pass the trial with its ankle "
+def _extra_angles(model: MuscleModel, trial: Trial) -> dict:
+    """The model's angle inputs beyond hip flexion and knee (``ankle_rad``, ``hip_adduction_rad``,
+    ``hip_rotation_rad``: rad, (n,)) where the variant solves them, else {} (held at the variant's
+    angles). The trial must be the one the variant solved (``simulate.trial_for_variant``: with the
+    estimated ankle / frontal hip where the data has none)."""
+    from .simulate import _path_kwargs
+
+    out = _path_kwargs(trial, model.variant)
+    missing = [k for k, v in out.items() if v is None]
+    if missing:
+        raise ValueError(f"variant {model.variant} solves {', '.join(missing)}: pass the trial with them "
                          "(solver.simulate.trial_for_variant)")
-    return np.asarray(trial.ankle_angle_rad, float)
+    return out
 
 
 def set_posture(model: MuscleModel, trial: Trial, k: int) -> None:
-    """Set the model's posture to frame k of the trial (hip, knee and, in the ankle variant, ankle)."""
-    ankle = _ankle(model, trial)
-    model._set_posture(trial.hip_flexion_rad[k], trial.knee_angle_rad[k], None if ankle is None else ankle[k])
+    """Set the model's posture to frame k of the trial: hip, knee and, where the variant solves them,
+    the ankle and the frontal hip."""
+    extra = _extra_angles(model, trial)
+    ankle = extra.get("ankle_rad")
+    frontal = (np.array([extra["hip_adduction_rad"][k], extra["hip_rotation_rad"][k]])
+               if "hip_adduction_rad" in extra else None)
+    model._set_posture(trial.hip_flexion_rad[k], trial.knee_angle_rad[k], None if ankle is None else ankle[k], frontal)
+
+
+def rne_motion_kwargs(model: MuscleModel, trial: Trial) -> dict:
+    """Keyword arguments of ``MuscleModel.interaction_forces_mujoco`` for the coordinates beyond hip
+    and knee: each solved angle (rad), its speed (rad/s) and its acceleration (rad/s², the exact
+    periodic second derivative, as for the COM paths)."""
+    from .simulate import _ankle_kwargs
+
+    out = dict(_ankle_kwargs(trial, model.variant))
+    for key in [k for k in out if k.endswith("_rad")]:
+        out[key[:-len("_rad")] + "_acc_rad_s2"] = R.periodic_second_derivative(
+            np.asarray(out[key], float), trial.cycle_duration_s)
+    return out
 
 
 def mujoco_rne_difference_n(model: MuscleModel, trial: Trial, path: PathGeometry) -> tuple[float, float]:
@@ -50,12 +70,10 @@ def mujoco_rne_difference_n(model: MuscleModel, trial: Trial, path: PathGeometry
     ext = np.zeros((trial.n_frames, len(path.bodies), 3))
     ext[:, path.bodies.index(R.GRF_BODY)] = ours.grf_world_n
     acc = [R.periodic_second_derivative(q, trial.cycle_duration_s) for q in (trial.hip_flexion_rad, trial.knee_angle_rad)]
-    ankle = _ankle(model, trial)
-    kw = {} if ankle is None else dict(
-        ankle_rad=ankle, ankle_speed_rad_s=trial.ankle_angle_speed_rad_s,
-        ankle_acc_rad_s2=R.periodic_second_derivative(ankle, trial.cycle_duration_s))
+    _extra_angles(model, trial)
     ref = model.interaction_forces_mujoco(trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s,
-                                          trial.knee_angle_speed_rad_s, acc[0], acc[1], ext, **kw)
+                                          trial.knee_angle_speed_rad_s, acc[0], acc[1], ext,
+                                          **rne_motion_kwargs(model, trial))
     jb = [path.bodies.index(R.DISTAL_BODY[j]) for j in R.JOINTS]
     return float(np.abs(ours.intersegmental_world_n - ref[:, jb]).max()), float(np.abs(ref[:, jb]).max())
 

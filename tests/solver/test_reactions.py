@@ -21,10 +21,11 @@ import pytest
 
 from exopareto.datasets import bonab2021, grf as grf_data
 from exopareto.datasets.errors import DataError
+from exopareto.solver import reaction_checks as C
 from exopareto.solver import reactions as R
 from exopareto.solver.grid import UNASSISTED, Configuration
 from exopareto.solver.model import DEFAULT_VARIANT, get_model
-from exopareto.solver.simulate import SolverOptions, simulate_trial, trial_for_variant
+from exopareto.solver.simulate import SolverOptions, _path_kwargs, simulate_trial, trial_for_variant
 
 N_FRAMES = 200
 #: the model the checks run on: the default variant (with the ankle variant the foot follows the
@@ -32,13 +33,8 @@ N_FRAMES = 200
 VARIANT = DEFAULT_VARIANT
 
 
-def _ankle_rad(model, tr):
-    return tr.ankle_angle_rad if model.spec.has_ankle else None
-
-
 def _set_posture(model, tr, k):
-    ankle = _ankle_rad(model, tr)
-    model._set_posture(tr.hip_flexion_rad[k], tr.knee_angle_rad[k], None if ankle is None else ankle[k])
+    C.set_posture(model, tr, k)       # hip, knee and the variant's other solved angles of frame k
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +46,7 @@ def real(data_dir):
         tr = trial_for_variant(next(t for t in trials if t.key == key), VARIANT)
         res = simulate_trial(tr, [UNASSISTED, Configuration("mono", "ideal"), Configuration("bi", "Cb", 50.0, 60.0)],
                              SolverOptions(variant=VARIANT, n_frames=N_FRAMES))
-        path = model.path_geometry(tr.hip_flexion_rad, tr.knee_angle_rad, _ankle_rad(model, tr))
+        path = model.path_geometry(tr.hip_flexion_rad, tr.knee_angle_rad, **_path_kwargs(tr, VARIANT))
         out[key] = dict(trial=tr, res=res, path=path, geo=res.reaction_geometry)
     return model, out
 
@@ -76,11 +72,9 @@ def test_muscles_off_reaction_is_mujoco_newton_euler(real, key):
     ext = np.zeros((tr.n_frames, len(path.bodies), 3))
     ext[:, path.bodies.index(R.GRF_BODY)] = ours.grf_world_n
     acc = [R.periodic_second_derivative(q, tr.cycle_duration_s) for q in (tr.hip_flexion_rad, tr.knee_angle_rad)]
-    ankle = _ankle_rad(model, tr)
-    kw = {} if ankle is None else dict(ankle_rad=ankle, ankle_speed_rad_s=tr.ankle_angle_speed_rad_s,
-                                       ankle_acc_rad_s2=R.periodic_second_derivative(ankle, tr.cycle_duration_s))
     ref = model.interaction_forces_mujoco(tr.hip_flexion_rad, tr.knee_angle_rad, tr.hip_flexion_speed_rad_s,
-                                          tr.knee_angle_speed_rad_s, acc[0], acc[1], ext, **kw)
+                                          tr.knee_angle_speed_rad_s, acc[0], acc[1], ext,
+                                          **C.rne_motion_kwargs(model, tr))   # the variant's other coordinates
     jb = [path.bodies.index(R.DISTAL_BODY[j]) for j in R.JOINTS]
     scale = np.abs(ref[:, jb]).max()
     assert scale > 300.0                     # a real load (stance GRF), not a vacuous zero
