@@ -317,9 +317,16 @@ _GEOMETRY_CACHE_SIZE = 4
 
 
 def _trial_fingerprint(trial: Trial, variant: str) -> tuple:
+    """Key of a trial's geometry: its identity and the kinematics of every coordinate the variant
+    solves (hip, knee and, where solved and present in the data, ankle / frontal hip: a measured
+    ankle from OpenSim files keys the geometry too; an estimated one follows from the rest)."""
+    from .model import VARIANTS
+
     h = hashlib.sha256()
-    for a in (trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s,
-              trial.knee_angle_speed_rad_s):
+    arrays = [trial.hip_flexion_rad, trial.knee_angle_rad, trial.hip_flexion_speed_rad_s, trial.knee_angle_speed_rad_s]
+    for dof in VARIANTS[variant].dofs[2:] if variant in VARIANTS else ():
+        arrays += [a for a in trial.coordinate(dof)[:2] if a is not None]
+    for a in arrays:
         h.update(np.ascontiguousarray(a, dtype=float).tobytes())
     return (variant, trial.subject_id, trial.trial, trial.condition, trial.n_frames, h.hexdigest())
 
