@@ -1,6 +1,6 @@
-"""The key paths of the tool with every model variant that solves more than hip + knee (today
-``sagittal_hka``), whatever DEFAULT_VARIANT is — so that switching the default is a one-line change
-that keeps working: `solver build-db` on a real subset (subject 05 noload: 3 trials × 53
+"""The key paths of the tool with every model variant that solves more than hip + knee with MuJoCo's
+muscle forces (today ``sagittal_hka`` and ``hka_frontal``), whatever DEFAULT_VARIANT is — so that
+switching the default is a one-line change that keeps working: `solver build-db` on a real subset (subject 05 noload: 3 trials × 53
 configurations, joint reactions on), `solver report`, `solver run --mode dynamic` on one real trial
 (rigid tendon, 100 nodes), and `exopareto --snapshot` of the store. Real data (the study's), with the
 ankle estimated (exopareto.datasets.ankle)."""
@@ -15,7 +15,9 @@ import pytest
 from exopareto.cli import main
 from exopareto.solver.model import VARIANTS
 
-EXTENDED = [name for name, v in VARIANTS.items() if len(v.dofs) > 2]
+#: MuJoCo-force variants (the dynamic mode's collocation has MuJoCo's muscle curves only; the
+#: Rajagopal-force twins are static-only and refused there) solving more than hip + knee
+EXTENDED = [name for name, v in VARIANTS.items() if len(v.dofs) > 2 and v.force_model == "mujoco"]
 
 
 def _json(capsys):
