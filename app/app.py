@@ -91,7 +91,7 @@ class MainScreen(MarkRows, DesignKeys, Screen):
             self.notify(warning, severity="warning")
         self.table.designs.update({s: d for s, d in self.designs.items() if d is not None})
         self.table.show_results(self.results)
-        self._designs_changed(profiles=False)
+        self._designs_changed(profiles=False, difference=False)
         self.table.focus()
         # after the first frame (table, plot, status): A's and B's profiles are read in a thread
         # (two designs' rows of a store that may hold gigabytes), and the content checksum, which
@@ -102,6 +102,9 @@ class MainScreen(MarkRows, DesignKeys, Screen):
         self.call_after_refresh(self._start_background)
 
     def _start_background(self) -> None:
+        # B − A (its test imports scipy.special, ≈ 0.5 s) after the first frame too
+        self.difference = difference_text(self.result, self.view.design_a, self.view.design_b)
+        self._update_status()
         self.run_worker(self._load_profiles_thread, thread=True, group="profiles", exit_on_error=False)
         self.run_worker(self._check_integrity, thread=True, group="integrity", exit_on_error=False)
 
@@ -186,9 +189,10 @@ class MainScreen(MarkRows, DesignKeys, Screen):
                 self.results, self.designs, self.settings.condition,
                 100.0 * self.settings.regen_efficiency, self.view.pareto)
 
-    def _designs_changed(self, profiles: bool = True) -> None:
+    def _designs_changed(self, profiles: bool = True, difference: bool = True) -> None:
         self._draw_pareto()
-        self.difference = difference_text(self.result, self.view.design_a, self.view.design_b)
+        if difference:
+            self.difference = difference_text(self.result, self.view.design_a, self.view.design_b)
         self._update_status()
         self._update_legend()
         if profiles:
