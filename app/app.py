@@ -102,6 +102,9 @@ class MainScreen(MarkRows, DesignKeys, Screen):
         self.call_after_refresh(self._start_background)
 
     def _start_background(self) -> None:
+        release = getattr(self.app, "release_store", None)   # the start-up's held connection
+        if release is not None:
+            release()
         # B − A (its test imports scipy.special, ≈ 0.5 s) after the first frame too
         self.difference = difference_text(self.result, self.view.design_a, self.view.design_b)
         self._update_status()
@@ -400,9 +403,11 @@ class ExoParetoApp(App):
         self.problem = check_store(self.db_path)
         if self.problem is not None:
             return StoreErrorScreen(self.problem)
+        self._hold_store_open()
         try:
             s = open_session(self.db_path, self.overrides, self.preset)
         except Exception as exc:  # noqa: BLE001 - never a traceback for a store problem
+            self.release_store()
             self.problem = unreadable(self.db_path, exc)
             return StoreErrorScreen(self.problem)
         self.main = MainScreen(s.db_path, s.grid, s.sources, s.settings, s.view, self.export_dir)
@@ -410,6 +415,30 @@ class ExoParetoApp(App):
         if notice:
             self._store_notice(notice, "Store being rebuilt", "information")
         return self.main
+
+    _held = None   # a read-only connection kept while the main screen opens
+
+    def _hold_store_open(self) -> None:
+        """Keep one read-only connection to the (checked) store until the first frame: DuckDB
+        reuses an open database for every further connection to it, so the start-up's reads
+        (sources, grid, provenance) do not each reopen the file (≈ 50–200 ms each on the 1 N·m
+        grid's 10 GB store). Released before anything can replace the file under it."""
+        import duckdb
+
+        self.release_store()
+        try:
+            self._held = duckdb.connect(str(self.db_path), read_only=True)
+        except Exception:  # noqa: BLE001 - only a speed-up: the reads open the store themselves
+            self._held = None
+
+    def release_store(self) -> None:
+        """Close the connection of :meth:`_hold_store_open` (if any)."""
+        held, self._held = self._held, None
+        if held is not None:
+            try:
+                held.close()
+            except Exception:  # noqa: BLE001
+                pass
 
     def recheck_store(self) -> None:
         """Called by the message screen: open the main screen if the store is now readable."""

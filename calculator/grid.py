@@ -195,8 +195,20 @@ def _condition_grid(cond: str, df: pl.DataFrame) -> ConditionGrid:
     nc, nt = len(rows), len(subj)
     q = {name: np.full((nc, nt), np.nan) for name in SIM_QUANTITIES}
     ran = np.zeros((nc, nt), bool)
-    ci = np.array([cindex[(d, l)] for d, l in zip(assisted["device"], assisted["label"])], int)
-    ti = np.array([tindex[(s, int(t))] for s, t in zip(assisted["subject_id"], assisted["trial"])], int)
+    # each simulation's configuration row and trial column, by joins (the 1 N·m grid: 70,644
+    # simulations per condition; a Python loop over them took ≈ 0.2 s per condition)
+    keys = assisted.select(pl.col("device").cast(pl.Utf8), pl.col("label").cast(pl.Utf8),
+                           pl.col("subject_id").cast(pl.Utf8), pl.col("trial").cast(pl.Int64))
+    cfg_rows = pl.DataFrame({"device": [r[0] for r in rows], "label": [r[1] for r in rows],
+                             "_ci": np.arange(len(rows), dtype=np.int64)},
+                            schema={"device": pl.Utf8, "label": pl.Utf8, "_ci": pl.Int64})
+    trial_cols = pl.DataFrame({"subject_id": subj.tolist(), "trial": trl.astype(np.int64).tolist(),
+                               "_ti": np.arange(len(subj), dtype=np.int64)},
+                              schema={"subject_id": pl.Utf8, "trial": pl.Int64, "_ti": pl.Int64})
+    idx = (keys.with_row_index("_r").join(cfg_rows, on=["device", "label"], how="left")
+           .join(trial_cols, on=["subject_id", "trial"], how="left").sort("_r"))
+    ci = idx["_ci"].to_numpy().astype(int)
+    ti = idx["_ti"].to_numpy().astype(int)
     for name in SIM_QUANTITIES:
         if name in assisted.columns:
             q[name][ci, ti] = assisted[name].cast(pl.Float64).fill_null(np.nan).to_numpy()
