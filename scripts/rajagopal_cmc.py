@@ -657,7 +657,7 @@ MYOLEG_ROWS_VERSION = 2
 #: The MyoLeg variants compared with CMC: (label, variant); their trial carries the stride's measured
 #: ankle and frontal hip (trial_from_opensim), used by the variants that solve them.
 MYOLEG_VARIANTS = (("sagittal hip–knee", "sagittal_hk"), ("+ ankle", "sagittal_hka"),
-                   ("+ frontal hip", "hka_frontal"))
+                   ("+ frontal hip", "hka_frontal"), ("+ frontal hip, Rajagopal forces", "hka_frontal_rajagopal"))
 #: (muscle model, fibre damping, σ label, σ Pa) of each MyoLeg row.
 def _myoleg_muscle_models():
     from exopareto.solver import muscle
