@@ -111,9 +111,9 @@ class ParetoPlot(PlotextPlot):
         plt.xlabel(x_what)
         if n == 0:
             plt.title(f"{condition}: no configuration has both a reduction and a power value")
-        thin = f" ({self.n_drawn} of {n} drawn: the rest share their 1/8 cell)" if n > self.n_drawn else ""
-        self.border_title = (f"Pareto {condition}, η {regen_pct:.0f} %  [cyan]● mono[/] [#ffa500]● bi[/] "
-                             f"line: front, ·: dominated{thin}")
+        thin = f" ({self.n_drawn}/{n} drawn)" if n > self.n_drawn else ""   # the rest share a 1/8 cell
+        self.border_title = (f"Pareto {condition}, η {regen_pct:.0f} %{thin}  [cyan]● mono[/] [#ffa500]● bi[/] "
+                             f"line: front, ·: dominated")
         self.border_subtitle = f"p: {next_view(view)} view"
         self.refresh()
 
