@@ -224,6 +224,10 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGINT, signal.default_int_handler)   # Ctrl-C raises again from here
         except ValueError:   # pragma: no cover - not the main thread
             pass
+    args = sys.argv[1:] if argv is None else list(argv)
+    previous = None
+    if any(a == "--snapshot" or a.startswith("--snapshot=") for a in args):
+        previous = _bounded_interrupt(program=argv is None)
     try:
         if _EARLY_SIGINT:
             raise KeyboardInterrupt
@@ -231,6 +235,45 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("exopareto: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:   # called from Python code: its own handler back
+            signal.signal(signal.SIGINT, previous)
+
+
+#: how long a headless run (--snapshot) may take to unwind after Ctrl-C before it leaves anyway, s
+INTERRUPT_GRACE_S = 1.0
+
+
+def _bounded_interrupt(program: bool):
+    """Ctrl-C in a headless run (--snapshot, no terminal taken): raise KeyboardInterrupt as usual,
+    and when run as the program leave with 130 after :data:`INTERRUPT_GRACE_S` — asyncio cancelling
+    Textual's tasks took up to 3.5 s under load (campaign) and printed "coroutine … was never
+    awaited" warnings. The interactive app is not affected (Textual reads Ctrl-C as a key)."""
+    import signal
+    import threading
+    import warnings
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def leave() -> None:
+        import os
+        import time
+
+        time.sleep(INTERRUPT_GRACE_S)
+        try:
+            sys.stderr.write("exopareto: interrupted\n")
+            sys.stderr.flush()
+        finally:
+            os._exit(130)
+
+    def on_sigint(signum, frame):  # noqa: ARG001
+        warnings.simplefilter("ignore")
+        if program:
+            threading.Thread(target=leave, daemon=True).start()
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGINT, on_sigint)
 
 
 if __name__ == "__main__":

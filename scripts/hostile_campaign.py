@@ -493,7 +493,7 @@ def signal_run(argv, sig: int, delay_s: float, db: Path | None, stats: Stats, ta
     elif rc > 0 and not any(w in err for w in ("terminated (", "interrupted")):
         o = Outcome("silent", target, what, f"no termination message: {tail!r}")
     else:
-        o = Outcome("refused", target, what, err.strip().splitlines()[-1][:200])
+        o = Outcome("refused", target, what, (err.strip().splitlines() or [f"killed by {signal.Signals(sig).name}"])[-1][:200])
     stats.add(o)
     if db is not None:
         after = _sha(db)

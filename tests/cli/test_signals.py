@@ -215,6 +215,14 @@ def test_the_campaign_judges_every_signal_outcome(tmp_path, monkeypatch):
     monkeypatch.setattr(hc, "PY", str(fake))
     o = hc.signal_run(["db", "info"], signal.SIGTERM, 0.3, None, st, "t")
     assert o.kind == "hang", o
+    # a reader killed by the default action, silently (the app): accepted only where it is expected
+    mortal = tmp_path / "mortal-python"
+    mortal.write_text("#!/bin/sh\nexec sleep 5\n")
+    mortal.chmod(0o755)
+    o = hc.signal_run([], signal.SIGTERM, 0.6, None, st, "t", program=[str(mortal)], expected=(-15, 143))
+    assert o.kind == "refused" and o.detail == "killed by SIGTERM", o
+    o = hc.signal_run([], signal.SIGTERM, 0.6, None, st, "t", program=[str(mortal)])
+    assert o.kind == "silent", o
     assert hc._phase("[3/9 simulations]  33 %") == "solving" and hc._phase("[9/9 simulations] 100 %") == "writing / finish"
     assert hc._phase("") == "start-up / data loading" and hc._phase("x\nwrote 9 simulations") == "after the write"
 
@@ -290,3 +298,44 @@ def test_ctrl_c_while_the_app_loads_is_one_line_and_130(tmp_path):
     r = subprocess.run([sys.executable, str(f)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 130 and "exopareto: interrupted" in r.stderr and "Traceback" not in r.stderr, r
     assert "usage:" not in r.stdout   # --help did not run
+
+
+def test_ctrl_c_during_a_headless_app_run_ends_it_promptly(tmp_path):
+    """`exopareto --snapshot`: Ctrl-C while the headless app runs exited 130 only after asyncio had
+    cancelled Textual's tasks (up to 3.5 s under load, with 'never awaited' warnings); now within
+    INTERRUPT_GRACE_S of the unwinding. The store is a synthetic one made here."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from synthetic_store import build_synthetic_store
+
+    from exopareto.app import __main__ as app_main
+
+    db = build_synthetic_store(tmp_path / "s.duckdb")
+    f = tmp_path / "app.py"
+    f.write_text(textwrap.dedent(f"""
+        import os, signal, sys, threading, time
+        sys.argv = ['exopareto', '--db', {str(db)!r}, '--snapshot', {str(tmp_path / 'x.svg')!r}]
+        import exopareto.app.__main__ as m
+        def later():
+            time.sleep(0.5)
+            os.kill(os.getpid(), signal.SIGINT)
+        import asyncio
+        orig_run = asyncio.run
+        def run(coro, **kw):                     # the signal lands while the headless app runs
+            threading.Thread(target=later, daemon=True).start()
+            async def slow():
+                await coro
+                try:
+                    await asyncio.sleep(60)      # a run that would not end by itself
+                finally:
+                    time.sleep(20)               # and a shutdown that takes its time (Textual's did, up to 3.5 s)
+            return orig_run(slow(), **kw)
+        asyncio.run = run
+        sys.exit(m.main())
+        """))
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, str(f)], capture_output=True, text=True, timeout=120)
+    dt = time.monotonic() - t0
+    assert r.returncode == 130 and "exopareto: interrupted" in r.stderr and "Traceback" not in r.stderr, r
+    assert "never awaited" not in r.stderr, r.stderr
+    assert dt < 15, dt   # not the 20 s of the slow shutdown (start-up included)
+    assert app_main.INTERRUPT_GRACE_S <= 1.5
