@@ -248,7 +248,8 @@ async def test_app_on_a_fine_grid_holds_a_window_fronts_first_real_data(fine_rea
         table.sort_by(None)
         table.set_filter("fronts")
         await pilot.pause()
-        assert table.row_count == table.fixed_rows + n_front
+        # the fronts at the current inputs (the regen_efficiency change above may move a design on or off one)
+        assert table.row_count == table.fixed_rows + int(table_order.on_front(main.results).sum())
         table.set_filter("bi")
         await pilot.pause()
         assert set(table.shown_frame["device"]) == {"bi"} and table.shown_frame.height == 82
