@@ -70,6 +70,8 @@ def hand_made(data_dir: Path, work: Path, stats: fuzzing.Stats) -> None:
                     argv = list(cmd) + ["--db", str(p)] + EXTRA.get(name, []) + extra
                     if name in WRITERS:
                         argv += ["--data", str(data_dir)]
+                    if name == "figures":   # --out is required (as in tests/cli/test_bad_stores.py)
+                        argv += ["--out", str(work / "figures" / kind)]
                     out, err = io.StringIO(), io.StringIO()
                     try:
                         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
