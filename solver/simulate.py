@@ -81,7 +81,7 @@ class SolverOptions:
     #: Specific tension used for muscle mass m = F0/σ·ρ·L0 (Pa). Default 0.6 MPa: the value
     #: Rajagopal et al. 2016 used to derive the model's F0, so masses are anatomically consistent
     #: (with the published fibre lengths the masses use, :func:`muscle_parameters`: the default
-    #: variant's 29 hip/knee muscles ≈ 15.7 % of a 75 kg body, both legs; docs/metabolics.md).
+    #: sagittal_hk's 29 hip/knee muscles ≈ 15.7 % of a 75 kg body, both legs; docs/metabolics.md).
     #: OpenSim's probe default 0.25 MPa makes every muscle 2.4× heavier (≈ 38 % of body mass) and
     #: all heat rates 2.4× larger; it is available for comparison (docs/validation.md).
     specific_tension_pa: float = muscle.RAJAGOPAL2016_SPECIFIC_TENSION_PA

@@ -112,12 +112,12 @@ def test_mujoco_force_length_curve_points():
     assert f.shape == (3, 2) and np.all(f[:, 0] == pytest.approx(0.5)) and np.all(f[:, 1] > 0.5)
 
 
-def test_default_variant_muscle_mass_fraction_of_body():
-    """Both legs' modelled muscles (default variant) vs a 75 kg body.
+def test_hip_knee_variant_muscle_mass_fraction_of_body():
+    """Both legs' modelled muscles (sagittal_hk) vs a 75 kg body.
 
     Janssen et al. (2000, J Appl Physiol 89:81–88, whole-body MRI of 468 adults): skeletal muscle
     is 38.4 % (men) / 30.6 % (women) of body mass, a little over half of it in the lower body →
-    lower-limb muscle ≈ 15–21 % of body mass. The default variant holds the hip- and
+    lower-limb muscle ≈ 15–21 % of body mass. sagittal_hk holds the hip- and
     knee-crossing muscles only (no shank muscles), so a plausible share is 8–22 %.
 
     MyoLeg's F0 come from Rajagopal (2016), who computed F0 = σ·volume/L_opt with σ = 60 N/cm².
