@@ -216,6 +216,11 @@ def main() -> int:
     ap.add_argument("--no-opensim", action="store_true", help="skip OpenSim's JointReaction comparison")
     args = ap.parse_args()
     con = duckdb.connect(str(args.db), read_only=True)
+    from exopareto.solver.model import DEFAULT_VARIANT, get_model
+
+    row = con.execute("SELECT value FROM provenance WHERE source = 'exopareto' AND key = 'model_variant'").fetchone()
+    variant = row[0] if row and row[0] else DEFAULT_VARIANT   # the store's own model variant
+    has_gas = any(m.startswith("gas") for m in get_model(variant).muscles)
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip()
     L: list[str] = [BEGIN, "## Joint reaction forces (issue 12)", "",
@@ -252,11 +257,18 @@ def main() -> int:
           f"{hp['m']:.2f} BW ({hp['m'] / BERGMANN_HIP_BW:.2f}×). Models of this kind (static optimisation, no "
           "ligaments, no co-contraction penalty) typically over-estimate implant forces; the implant subjects "
           "are also older patients walking slower than these young adults. Two model-specific causes:", "",
-          "- **Missing gastrocnemius (ankle muscles not modelled).** In terminal stance the knee needs a flexion "
-          "moment that in vivo the gastrocnemius supplies; here the hamstrings (semimembranosus) supply it, and "
-          "their hip-extension moment is cancelled by the hip flexors (psoas, iliacus, adductor longus): a "
-          "co-contraction that inflates the late-stance hip compression. With the gastrocnemii as knee flexors "
-          "(variant `sagittal_hk_gas`, ankle held at 0) the hip peak drops (table below).",
+          (f"- **The gastrocnemius and the ankle.** The store's variant `{variant}` "
+           + ("has the gastrocnemii and balances the ankle (estimated for the study's data), so in terminal stance "
+              "they supply the knee flexion moment and compress the knee. Without them (`sagittal_hk`) the "
+              "hamstrings (semimembranosus) supply it, and their hip-extension moment is cancelled by the hip "
+              "flexors (psoas, iliacus, adductor longus): a co-contraction that inflates the late-stance hip "
+              "compression; with the gastrocnemii as knee flexors only (variant `sagittal_hk_gas`, ankle held at 0) "
+              "the hip peak drops (table below)." if has_gas else
+              "has no gastrocnemius. In terminal stance the knee needs a flexion moment that in vivo the "
+              "gastrocnemius supplies; here the hamstrings (semimembranosus) supply it, and their hip-extension "
+              "moment is cancelled by the hip flexors (psoas, iliacus, adductor longus): a co-contraction that "
+              "inflates the late-stance hip compression. With the gastrocnemii as knee flexors (variant "
+              "`sagittal_hk_gas`, ankle held at 0) the hip peak drops (table below).")),
           "- **Sagittal muscle demand only.** Hip ab/adduction moments are not balanced (the data has none), so "
           "the abductor demand that dominates the in-vivo hip force is absent, while muscles recruited for "
           "sagittal moments still add their frontal components. ML components are therefore only indicative.", ""]
@@ -284,8 +296,9 @@ def main() -> int:
         early = max(abs(osr["exopareto"][j]["early_stance_peak_bw"] / osr["opensim"][j]["early_stance_peak_bw"] - 1)
                     for j in ("hip", "knee"))
         L += ["", f"Same motion and GRF, different muscle models: early-stance peaks agree within {100 * early:.0f} %; in late "
-              "stance OpenSim's knee force is driven by its gastrocnemius (which our default variant lacks: "
-              "our knee is lower) and our hip force by the hamstring/hip-flexor co-contraction described above "
+              "stance OpenSim's knee force is driven by its gastrocnemius ("
+              + ("ours has it too, with the example's measured ankle" if has_gas else
+                 "which our default variant lacks: our knee is lower") + ") and our hip force by the hamstring/hip-flexor co-contraction described above "
               "(ours is higher). The example's pelvis moves (its IK has pelvis tilt and translations); ours "
               "assumes an upright pelvis at constant velocity — part of the intersegmental difference.", ""]
 
