@@ -218,7 +218,8 @@ def main() -> int:
     con = duckdb.connect(str(args.db), read_only=True)
     from exopareto.solver.model import DEFAULT_VARIANT, get_model
 
-    row = con.execute("SELECT value FROM provenance WHERE source = 'exopareto' AND key = 'model_variant'").fetchone()
+    row = con.execute("SELECT value FROM provenance WHERE source = 'exopareto' AND key = 'model_variant'").fetchall()[:1]
+    row = row[0] if row else None
     variant = row[0] if row and row[0] else DEFAULT_VARIANT   # the store's own model variant
     has_gas = any(m.startswith("gas") for m in get_model(variant).muscles)
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
