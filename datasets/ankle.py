@@ -239,32 +239,50 @@ class AnkleCurves:
     moment_nm: np.ndarray
 
 
-def estimate_ankle(gait_pct: np.ndarray, toe_off_pct: float, cycle_duration_s: float, mass_kg: float,
-                   template: AnkleTemplate, *, smooth: bool = True) -> AnkleCurves:
-    """The template on a trial's periodic gait-% grid (``gait_pct`` = 100·k/n): stance and swing
-    each mapped onto the template's (module docstring), the moment × ``mass_kg``; Fourier-smoothed
-    (``smooth``) with the loaders' harmonics, the speed analytic (rad/s)."""
-    g = np.asarray(gait_pct, float)
-    t = float(toe_off_pct)
-    if not (0.0 < t < 100.0):
+def check_phase_inputs(toe_off_pct: float, cycle_duration_s: float, mass_kg: float) -> None:
+    """DataError naming the field unless 0 < toe-off < 100 % gait cycle, the cycle duration > 0 s and
+    the mass > 0 kg (the inputs of a per-phase template estimate)."""
+    if not (0.0 < float(toe_off_pct) < 100.0):
         raise DataError(f"toe_off_pct {toe_off_pct!r} must be within (0, 100) %", field="toe_off_pct")
     if not (math.isfinite(cycle_duration_s) and cycle_duration_s > 0):
         raise DataError(f"cycle_duration_s {cycle_duration_s!r} must be > 0 s", field="cycle_duration_s")
     if not (math.isfinite(mass_kg) and mass_kg > 0):
         raise DataError(f"mass {mass_kg!r} kg must be > 0", field="body_mass_kg")
+
+
+def phase_mapped_curves(gait_pct: np.ndarray, toe_off_pct: float, cycle_duration_s: float, mass_kg: float,
+                        s: np.ndarray, stance_angle_rad: np.ndarray, stance_moment_nm_per_kg: np.ndarray,
+                        swing_angle_rad: np.ndarray, swing_moment_nm_per_kg: np.ndarray, *,
+                        smooth: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(angle rad, speed rad/s, moment N·m) of one coordinate's per-phase template on a trial's
+    periodic gait-% grid (``gait_pct`` = 100·k/n): stance (0…toe-off %) and swing (toe-off…100 %)
+    each mapped onto the template's normalised phase ``s`` (0…1), the moment × ``mass_kg``;
+    Fourier-smoothed (``smooth``) with the loaders' harmonics and the speed analytic, else the speed
+    by periodic central differences. Inputs are checked by :func:`check_phase_inputs`."""
+    g = np.asarray(gait_pct, float)
+    t = float(toe_off_pct)
+    check_phase_inputs(toe_off_pct, cycle_duration_s, mass_kg)
     stance = g < t
-    s = np.where(stance, g / t, (g - t) / (100.0 - t))
-    ang = np.where(stance, np.interp(s, template.s, template.stance_angle_rad),
-                   np.interp(s, template.s, template.swing_angle_rad))
-    mom = np.where(stance, np.interp(s, template.s, template.stance_moment_nm_per_kg),
-                   np.interp(s, template.s, template.swing_moment_nm_per_kg)) * mass_kg
+    x = np.where(stance, g / t, (g - t) / (100.0 - t))
+    ang = np.where(stance, np.interp(x, s, stance_angle_rad), np.interp(x, s, swing_angle_rad))
+    mom = np.where(stance, np.interp(x, s, stance_moment_nm_per_kg), np.interp(x, s, swing_moment_nm_per_kg)) * mass_kg
     n = g.size
     if smooth:
         fa = smoothing.fit_periodic(ang, min(smoothing.ANGLE_HARMONICS, (n - 1) // 2), None)
         fm = smoothing.fit_periodic(mom, min(smoothing.MOMENT_HARMONICS, (n - 1) // 2), None)
-        return AnkleCurves(fa.on_grid(n), fa.on_grid(n, 1) / cycle_duration_s, fm.on_grid(n))
+        return fa.on_grid(n), fa.on_grid(n, 1) / cycle_duration_s, fm.on_grid(n)
     speed = (np.roll(ang, -1) - np.roll(ang, 1)) / (2.0 / n * cycle_duration_s)
-    return AnkleCurves(ang, speed, mom)
+    return ang, speed, mom
+
+
+def estimate_ankle(gait_pct: np.ndarray, toe_off_pct: float, cycle_duration_s: float, mass_kg: float,
+                   template: AnkleTemplate, *, smooth: bool = True) -> AnkleCurves:
+    """The template on a trial's periodic gait-% grid (``gait_pct`` = 100·k/n): stance and swing
+    each mapped onto the template's (module docstring), the moment × ``mass_kg``; Fourier-smoothed
+    (``smooth``) with the loaders' harmonics, the speed analytic (rad/s)."""
+    return AnkleCurves(*phase_mapped_curves(
+        gait_pct, toe_off_pct, cycle_duration_s, mass_kg, template.s, template.stance_angle_rad,
+        template.stance_moment_nm_per_kg, template.swing_angle_rad, template.swing_moment_nm_per_kg, smooth=smooth))
 
 
 def with_estimated_ankle(trial: Trial, template: AnkleTemplate | None = None) -> Trial:

@@ -58,8 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import smoothing
-from .ankle import ankle_mass_kg
+from .ankle import ankle_mass_kg, check_phase_inputs, phase_mapped_curves
 from .errors import DataError
 from .grf import CONTACT_THRESHOLD_N, GRAVITY_M_S2, _edges, _force_for_body, read_external_loads
 from .opensim import FRONTAL_HIP_RANGE_DEG, measured_coordinate_curves, read_storage
@@ -264,29 +263,12 @@ def estimate_frontal_hip(gait_pct: np.ndarray, toe_off_pct: float, cycle_duratio
     """The template on a trial's periodic gait-% grid (``gait_pct`` = 100·k/n), per coordinate of
     :data:`COORDINATES`: stance and swing each mapped onto the template's, the moment × ``mass_kg``;
     Fourier-smoothed (``smooth``) with the loaders' harmonics, the speed analytic (rad/s)."""
-    g = np.asarray(gait_pct, float)
-    t = float(toe_off_pct)
-    if not (0.0 < t < 100.0):
-        raise DataError(f"toe_off_pct {toe_off_pct!r} must be within (0, 100) %", field="toe_off_pct")
-    if not (math.isfinite(cycle_duration_s) and cycle_duration_s > 0):
-        raise DataError(f"cycle_duration_s {cycle_duration_s!r} must be > 0 s", field="cycle_duration_s")
-    if not (math.isfinite(mass_kg) and mass_kg > 0):
-        raise DataError(f"mass {mass_kg!r} kg must be > 0", field="body_mass_kg")
-    stance = g < t
-    s = np.where(stance, g / t, (g - t) / (100.0 - t))
-    n = g.size
+    check_phase_inputs(toe_off_pct, cycle_duration_s, mass_kg)
     out = {}
     for c in COORDINATES:
         sa, sm, wa, wm = template.curves[c]
-        ang = np.where(stance, np.interp(s, template.s, sa), np.interp(s, template.s, wa))
-        mom = np.where(stance, np.interp(s, template.s, sm), np.interp(s, template.s, wm)) * mass_kg
-        if smooth:
-            fa = smoothing.fit_periodic(ang, min(smoothing.ANGLE_HARMONICS, (n - 1) // 2), None)
-            fm = smoothing.fit_periodic(mom, min(smoothing.MOMENT_HARMONICS, (n - 1) // 2), None)
-            out[c] = CoordinateCurves(fa.on_grid(n), fa.on_grid(n, 1) / cycle_duration_s, fm.on_grid(n))
-        else:
-            speed = (np.roll(ang, -1) - np.roll(ang, 1)) / (2.0 / n * cycle_duration_s)
-            out[c] = CoordinateCurves(ang, speed, mom)
+        out[c] = CoordinateCurves(*phase_mapped_curves(gait_pct, toe_off_pct, cycle_duration_s, mass_kg,
+                                                       template.s, sa, sm, wa, wm, smooth=smooth))
     return out
 
 
